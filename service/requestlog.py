@@ -2,7 +2,7 @@
 
 Each request becomes, at the time it was received (MCAP log time, integer ns since the epoch):
 
-- one ``gearcm.VibrationBlock.v1`` message holding all its samples, on
+- one ``gearcm.v2.VibrationBlock`` message holding all its samples, on
   ``/vibration/<quantity>_<unit>_<rate>hz`` (a channel has one quantity, unit and rate, so different kinds
   of request go to different channels);
 - a ``gearcm.OperatingState.v1`` message on ``/operating_state`` (if the request gave the torque);
@@ -45,8 +45,9 @@ __all__ = ["LogEntry", "RequestLog", "recover", "channel_name", "PREFIX"]
 log = logging.getLogger("gearcm.requestlog")
 
 PREFIX = "requests-"
-#: Uncompressed bytes per chunk: about one 1 s, 20 kHz request, so a crash loses at most about one request.
-CHUNK_BYTES = 256 * 1024
+#: Uncompressed bytes per chunk: a little less than one 1 s, 20 kHz float32 request (80 kB of protobuf
+#: samples), so every request completes a chunk and a crash loses at most about one request.
+CHUNK_BYTES = 64 * 1024
 #: Chunk compression. Measured with benchmarks/bench_service.py (2 workers, 200 req/s): lz4 costs the server
 #: 4.2-5.0 ms of CPU per request against 6.4-7.3 ms for zstd (and p99 10 ms against 24 ms), for files ~1.6x
 #: larger. Foxglove, @mcap/core and the mcap CLI read both.

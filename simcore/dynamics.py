@@ -134,8 +134,10 @@ def lumped_parameters(gear: GearPair, supports: Supports, model: MeshModel, oper
 
 
 def _pvec(p: Lumped) -> np.ndarray:
+    """The parameter vector of the compiled kernels: 15 parameters, then the reciprocals of m1, I1, m2, I2
+    (the right-hand side multiplies by them: a division costs ~10× a multiplication in its inner loop)."""
     return np.array([p.m1, p.m2, p.I1, p.I2, p.rb1, p.rb2, p.ks, p.cs, p.cm, p.T1, p.T2, p.sin_a, p.cos_a,
-                     p.omega1, GRAVITY], dtype=float)
+                     p.omega1, GRAVITY, 1.0 / p.m1, 1.0 / p.I1, 1.0 / p.m2, 1.0 / p.I2], dtype=float)
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
@@ -169,17 +171,20 @@ def _mesh_force_elastic(ktab, etab, theta, dth, geo, tstate, delta):
                 F += k * gap
                 contact = True
         return F, contact
-    s_start, s_end, pb, rb1, ds = geo[1], geo[2], geo[3], geo[4], geo[5]
+    s_start, s_end, pb, rb1, inv_pb, inv_ds = geo[1], geo[2], geo[3], geo[4], geo[7], geo[8]
     z1 = tstate.shape[0]
     npts = ktab.shape[1]
     u = rb1 * theta
-    j0 = int(math.floor(u / pb))
-    s = s_start + (u - j0 * pb)
-    c = 0
+    jf = math.floor(u * inv_pb)
+    s = s_start + (u - jf * pb)
+    if s < s_start:  # u·(1/pb) rounded up across an integer
+        jf -= 1.0
+        s += pb
+    # the tooth in contact at the start of the path, j0 mod z1, without an integer division (slow)
+    tooth = int(jf - z1 * math.floor((jf + 0.5) * geo[9]))
     while s <= s_end:
-        tooth = (j0 - c) % z1
         row = tstate[tooth]
-        x = (s - s_start) / ds
+        x = (s - s_start) * inv_ds
         i = int(math.floor(x))
         if i > npts - 2:
             i = npts - 2
@@ -190,14 +195,14 @@ def _mesh_force_elastic(ktab, etab, theta, dth, geo, tstate, delta):
             if gap > 0.0:
                 F += k * gap
                 contact = True
-        c += 1
+        tooth = tooth - 1 if tooth > 0 else z1 - 1
         s += pb
     return F, contact
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def _rhs(t, y, p, ktab, etab, dth, geo, tstate, out):
-    m1, m2, I1, I2, rb1, rb2 = p[0], p[1], p[2], p[3], p[4], p[5]
+    rb1, rb2 = p[4], p[5]
     ks, cs, cm, T1, T2, sa, ca, w1, g = p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14]
     delta = rb1 * y[2] - rb2 * y[5] + (y[0] - y[3]) * sa + (y[1] - y[4]) * ca
     ddelta = rb1 * y[8] - rb2 * y[11] + (y[6] - y[9]) * sa + (y[7] - y[10]) * ca
@@ -206,12 +211,13 @@ def _rhs(t, y, p, ktab, etab, dth, geo, tstate, out):
         F += cm * ddelta
     for i in range(6):
         out[i] = y[6 + i]
-    out[6] = (-cs * y[6] - ks * y[0] - F * sa) / m1
-    out[7] = (-cs * y[7] - ks * y[1] - F * ca - m1 * g) / m1
-    out[8] = (T1 - rb1 * F) / I1
-    out[9] = (-cs * y[9] - ks * y[3] + F * sa) / m2
-    out[10] = (-cs * y[10] - ks * y[4] + F * ca - m2 * g) / m2
-    out[11] = (rb2 * F - T2) / I2
+    im1, iI1, im2, iI2 = p[15], p[16], p[17], p[18]
+    out[6] = (-cs * y[6] - ks * y[0] - F * sa) * im1
+    out[7] = (-cs * y[7] - ks * y[1] - F * ca) * im1 - g
+    out[8] = (T1 - rb1 * F) * iI1
+    out[9] = (-cs * y[9] - ks * y[3] + F * sa) * im2
+    out[10] = (-cs * y[10] - ks * y[4] + F * ca) * im2 - g
+    out[11] = (rb2 * F - T2) * iI2
     return delta
 
 
@@ -443,7 +449,7 @@ _rhs_py = _rhs.py_func
 
 def _rhs_plain(t, y, p, ktab, etab, dth, geo, tstate, out, force):
     """Plain-Python twin of the compiled right-hand side (same equations), for baselines."""
-    m1, m2, I1, I2, rb1, rb2, ks, cs, cm, T1, T2, sa, ca, w1, g = p
+    m1, m2, I1, I2, rb1, rb2, ks, cs, cm, T1, T2, sa, ca, w1, g = p[:15]
     delta = rb1 * y[2] - rb2 * y[5] + (y[0] - y[3]) * sa + (y[1] - y[4]) * ca
     ddelta = rb1 * y[8] - rb2 * y[11] + (y[6] - y[9]) * sa + (y[7] - y[10]) * ca
     F, contact = force(ktab, etab, w1 * t, dth, geo, tstate, delta)
@@ -470,7 +476,9 @@ def mesh_arguments(mesh: MeshStiffness):
     cm = mesh.contact
     if cm is not None:
         e = cm.gaps if cm.gaps is not None else np.zeros_like(cm.curves)
-        geo = np.array([1.0, cm.s_start_m, cm.s_end_m, cm.base_pitch_m, cm.rb1_m, cm.ds_m, float(len(cm.tooth_state))])
+        geo = np.array([1.0, cm.s_start_m, cm.s_end_m, cm.base_pitch_m, cm.rb1_m, cm.ds_m,
+                        float(len(cm.tooth_state)), 1.0 / cm.base_pitch_m, 1.0 / cm.ds_m,
+                        1.0 / len(cm.tooth_state)])
         return (np.ascontiguousarray(cm.curves), np.ascontiguousarray(e), dth, geo,
                 np.ascontiguousarray(cm.tooth_state, dtype=np.int64))
     geo = np.zeros(1)

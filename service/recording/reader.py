@@ -8,6 +8,7 @@ become :class:`~service.exceptions.CorruptRecording` with the file name and the 
 
 from __future__ import annotations
 
+import math
 import os
 import struct
 from collections.abc import Iterable, Iterator
@@ -25,6 +26,7 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import MAGIC_SIZE, CRCValidationError, StreamReader, breakup_chunk
 
 from service.exceptions import CorruptRecording, ForeignRecording, InputNotFound, InvalidInput, ServiceError
+from service.recording import protobuf
 from service.recording import schemas as s
 
 __all__ = ["RecordingReader", "ChannelInfo", "VibrationBlock", "TopicMessage"]
@@ -254,8 +256,8 @@ class RecordingReader:
             )
         found = ", ".join(sorted(seen_schemas)) or "none"
         raise ForeignRecording(
-            f"{self.name}: valid MCAP but not a gearcm recording: no {s.VIBRATION_BLOCK} channel with "
-            f"{s.MESSAGE_ENCODING} messages (schemas found: {found})"
+            f"{self.name}: valid MCAP but not a gearcm recording: no {s.VIBRATION_BLOCK} (protobuf) or "
+            f"{s.VIBRATION_BLOCK_JSON} (json) channel (schemas found: {found})"
         )
 
     # -- low level ------------------------------------------------------------------------------------------
@@ -274,9 +276,8 @@ class RecordingReader:
     def _is_vibration(schema: Schema | None, channel: Channel) -> bool:
         return (
             schema is not None
-            and schema.name == s.VIBRATION_BLOCK
-            and schema.encoding == s.SCHEMA_ENCODING
-            and channel.message_encoding == s.MESSAGE_ENCODING
+            and schema.name in s.VIBRATION_SCHEMAS
+            and (schema.encoding, channel.message_encoding) == s.encodings(schema.name)
         )
 
     def _guard(self, records: Iterable, what: str) -> Iterator:
@@ -390,6 +391,8 @@ class RecordingReader:
         return list(infos)
 
     def _decode_block(self, channel: Channel, message: Message) -> VibrationBlock:
+        if channel.message_encoding == "protobuf":
+            return self._decode_protobuf_block(channel, message)
         try:
             data = orjson.loads(message.data)
             timestamp = data["timestamp"]
@@ -410,8 +413,30 @@ class RecordingReader:
         except (orjson.JSONDecodeError, KeyError, TypeError, ValueError) as e:
             raise self._corrupt(
                 f"message on {channel.topic} at log time {message.log_time} ns is not a valid "
-                f"{s.VIBRATION_BLOCK} ({type(e).__name__}: {e})"
+                f"{s.VIBRATION_BLOCK_JSON} ({type(e).__name__}: {e})"
             ) from e
+
+    def _decode_protobuf_block(self, channel: Channel, message: Message) -> VibrationBlock:
+        try:
+            data = protobuf.decode_block(message.data)
+        except protobuf.WireError as e:
+            raise self._corrupt(
+                f"message on {channel.topic} at log time {message.log_time} ns is not a valid "
+                f"{s.VIBRATION_BLOCK} ({e})"
+            ) from e
+        if not data["sample_rate_hz"] > 0 or not math.isfinite(data["sample_rate_hz"]):
+            raise self._corrupt(
+                f"message on {channel.topic} at log time {message.log_time} ns has sample_rate_hz "
+                f"{data['sample_rate_hz']}"
+            )
+        return VibrationBlock(
+            channel=s.channel_from_topic(channel.topic),
+            time_ns=data["time_ns"],
+            quantity=data["quantity"],
+            unit=data["unit"],
+            sample_rate_hz=data["sample_rate_hz"],
+            samples=data["samples"],
+        )
 
     def iter_blocks(self, channel: str | None = None) -> Iterator[VibrationBlock]:
         """Vibration blocks one at a time (all channels interleaved by time, or one channel).
@@ -495,12 +520,19 @@ class RecordingReader:
         return np.concatenate(parts) if parts else np.empty(0)
 
     def iter_topic(self, topic: str) -> Iterator[TopicMessage]:
-        """Decoded JSON messages of one topic (``/features``, ``/diagnosis``, ``/operating_state``, ...).
+        """Decoded messages of one topic (``/features``, ``/diagnosis``, ``/operating_state``, ...) as dicts.
 
-        Yields nothing if the topic is absent. Raises ForeignRecording for a topic whose messages are not
-        JSON.
+        Yields nothing if the topic is absent. Protobuf vibration blocks come as the dict of
+        :func:`.protobuf.decode_block`. Raises ForeignRecording for a topic whose messages are neither JSON
+        nor gearcm protobuf blocks.
         """
         for schema, channel, message in self._iter_messages({topic}):
+            if schema is not None and schema.name == s.VIBRATION_BLOCK and self._is_vibration(schema, channel):
+                block = self._decode_protobuf_block(channel, message)
+                data = {"time_ns": block.time_ns, "channel": block.channel, "quantity": block.quantity,
+                        "unit": block.unit, "sample_rate_hz": block.sample_rate_hz, "samples": block.samples}
+                yield TopicMessage(topic, schema.name, message.log_time, data)
+                continue
             if channel.message_encoding != s.MESSAGE_ENCODING:
                 raise ForeignRecording(
                     f"{self.name}: topic {topic} has {channel.message_encoding!r} messages; gearcm reads json"

@@ -4,23 +4,32 @@ Every schema name carries its version (``gearcm.VibrationBlock.v1``). A change t
 field removed, renamed or re-typed, a unit changed) gets a new version; adding an optional field does not. The
 schemas are documented for users in ``docs/recording-format.md``.
 
-Messages are JSON (MCAP message encoding ``json``) described by JSON Schema (schema encoding
-``jsonschema``), which Foxglove decodes natively. Times inside messages follow the Foxglove convention
-``{"sec", "nsec"}``; MCAP log times are integer nanoseconds.
+The high-rate vibration blocks are protobuf (``gearcm.v2.VibrationBlock``, schema encoding ``protobuf``,
+see :mod:`.protobuf`): as JSON their samples were most of the cost of writing a recording. The low-rate
+topics are JSON (message encoding ``json``) described by JSON Schema (schema encoding ``jsonschema``). Foxglove
+decodes both natively. The JSON block ``gearcm.VibrationBlock.v1`` is still read, and written on request.
+Times inside JSON messages follow the Foxglove convention ``{"sec", "nsec"}``; MCAP log times are integer
+nanoseconds.
 """
 
 from __future__ import annotations
 
 import orjson
 
+from service.recording import protobuf
+
 __all__ = [
     "MESSAGE_ENCODING",
     "SCHEMA_ENCODING",
     "VIBRATION_BLOCK",
+    "VIBRATION_BLOCK_JSON",
+    "VIBRATION_SCHEMAS",
+    "encodings",
     "OPERATING_STATE",
     "FEATURES",
     "DIAGNOSIS",
     "SCHEMAS",
+    "SCHEMA_NAMES",
     "TOPIC_OPERATING_STATE",
     "TOPIC_FEATURES",
     "TOPIC_DIAGNOSIS",
@@ -39,7 +48,12 @@ MESSAGE_ENCODING = "json"
 SCHEMA_ENCODING = "jsonschema"
 
 #: Schema names (name + version). Readers match these exactly.
-VIBRATION_BLOCK = "gearcm.VibrationBlock.v1"
+#: The vibration block written by default: protobuf, the version in the package name.
+VIBRATION_BLOCK = protobuf.MESSAGE_NAME
+#: The JSON vibration block of the first format version (read, and written with ``block_encoding="json"``).
+VIBRATION_BLOCK_JSON = "gearcm.VibrationBlock.v1"
+#: Every vibration block schema a reader accepts.
+VIBRATION_SCHEMAS = (VIBRATION_BLOCK, VIBRATION_BLOCK_JSON)
 OPERATING_STATE = "gearcm.OperatingState.v1"
 FEATURES = "gearcm.Features.v1"
 DIAGNOSIS = "gearcm.Diagnosis.v1"
@@ -78,7 +92,7 @@ def _time(description: str) -> dict:
 
 _VIBRATION_BLOCK_SCHEMA = {
     "$schema": _DRAFT,
-    "title": VIBRATION_BLOCK,
+    "title": VIBRATION_BLOCK_JSON,
     "description": "A block of consecutive samples of one sensor channel (typically 0.1 s).",
     "type": "object",
     "properties": {
@@ -169,18 +183,32 @@ _DIAGNOSIS_SCHEMA = {
     "required": ["timestamp", "state", "probabilities", "ood", "severity", "model_version"],
 }
 
-#: Schema name -> JSON Schema (as a dict).
+#: Schema name -> JSON Schema (as a dict), for the JSON-encoded schemas.
 SCHEMAS: dict[str, dict] = {
-    VIBRATION_BLOCK: _VIBRATION_BLOCK_SCHEMA,
+    VIBRATION_BLOCK_JSON: _VIBRATION_BLOCK_SCHEMA,
     OPERATING_STATE: _OPERATING_STATE_SCHEMA,
     FEATURES: _FEATURES_SCHEMA,
     DIAGNOSIS: _DIAGNOSIS_SCHEMA,
 }
 
 
+#: Every schema of the profile, sorted (listed in the ``gearcm.software`` metadata record).
+SCHEMA_NAMES: tuple[str, ...] = tuple(sorted({*SCHEMAS, VIBRATION_BLOCK}))
+
+
 def schema_bytes(name: str) -> bytes:
-    """The JSON Schema of ``name`` as UTF-8 bytes, as stored in the MCAP Schema record."""
+    """The data of ``name``'s MCAP Schema record: the serialized FileDescriptorSet of the protobuf block,
+    the JSON Schema (UTF-8) of the others."""
+    if name == VIBRATION_BLOCK:
+        return protobuf.descriptor_set()
     return orjson.dumps(SCHEMAS[name])
+
+
+def encodings(name: str) -> tuple[str, str]:
+    """(schema encoding, message encoding) of a schema: ("protobuf", "protobuf") or ("jsonschema", "json")."""
+    if name == VIBRATION_BLOCK:
+        return "protobuf", "protobuf"
+    return SCHEMA_ENCODING, MESSAGE_ENCODING
 
 
 def vibration_topic(channel: str) -> str:

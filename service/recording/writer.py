@@ -1,4 +1,5 @@
-"""Write gearcm recordings: MCAP files with JSON messages described by the schemas in :mod:`.schemas`.
+"""Write gearcm recordings: MCAP files with the messages of :mod:`.schemas` (protobuf vibration blocks, JSON
+for the low-rate topics).
 
 High-rate channels go in blocks (one message per ``block_s`` of samples), low-rate topics carry the operating
 state, features and diagnoses. Every write is checked to keep log times non-decreasing across all topics; to
@@ -26,6 +27,7 @@ from mcap.exceptions import McapError
 from mcap.writer import CompressionType, Writer
 
 from service.exceptions import InvalidInput, RecordingError
+from service.recording import protobuf
 from service.recording import schemas as s
 
 __all__ = ["RecordingWriter", "write_signal", "software_metadata", "DEFAULT_CHUNK_SIZE"]
@@ -53,7 +55,7 @@ def software_metadata() -> dict[str, Any]:
         "gearcm": _version("gearcm"),
         "mcap": _version("mcap"),
         "python": ".".join(str(v) for v in sys.version_info[:3]),
-        "schemas": sorted(s.SCHEMAS),
+        "schemas": list(s.SCHEMA_NAMES),
     }
 
 
@@ -148,9 +150,12 @@ class RecordingWriter:
     fsync : bool
         Also ``os.fsync`` after every chunk (survives power loss, costs a disk sync per chunk).
     sample_precision : {"float64", "float32"}
-        Precision of the stored samples. float64 (default) round-trips bit-exactly; float32 writes the
-        shortest decimal of each sample rounded to float32 (about 7 significant digits), which makes files
-        about half the size and writing about 1.6 times faster.
+        Precision of the stored samples. float64 (default) round-trips bit-exactly; float32 (about 7
+        significant digits) halves the size of the samples.
+    block_encoding : {"protobuf", "json"}
+        Encoding of the vibration blocks: ``gearcm.v2.VibrationBlock`` (protobuf, the default: the samples
+        are stored as their bytes) or the first version's ``gearcm.VibrationBlock.v1`` (JSON, for tools that
+        only read JSON; several times slower to write and read, files about twice the size).
 
     Examples
     --------
@@ -170,7 +175,11 @@ class RecordingWriter:
         atomic: bool = True,
         fsync: bool = False,
         sample_precision: str = "float64",
+        block_encoding: str = "protobuf",
     ):
+        if block_encoding not in ("protobuf", "json"):
+            raise InvalidInput(f"block_encoding must be protobuf or json, got {block_encoding!r}")
+        self._block_schema = s.VIBRATION_BLOCK if block_encoding == "protobuf" else s.VIBRATION_BLOCK_JSON
         if sample_precision not in _PRECISION:
             raise InvalidInput(f"sample_precision must be float64 or float32, got {sample_precision!r}")
         self._sample_dtype = _PRECISION[sample_precision]
@@ -206,6 +215,7 @@ class RecordingWriter:
         self._channel_ids: dict[str, int] = {}
         self._sequence: dict[int, int] = {}
         self._vibration: dict[str, dict[str, Any]] = {}
+        self._headers: dict[str, bytes] = {}
         self._last_time_ns = 0
         self._last_topic = ""
         self._pending: list[tuple[int, int, str, bytes]] | None = None
@@ -232,14 +242,15 @@ class RecordingWriter:
     def _channel_id(self, topic: str, schema_name: str, metadata: dict[str, str] | None = None) -> int:
         channel_id = self._channel_ids.get(topic)
         if channel_id is None:
+            schema_encoding, message_encoding = s.encodings(schema_name)
             schema_id = self._schema_ids.get(schema_name)
             if schema_id is None:
                 schema_id = self._mcap.register_schema(
-                    name=schema_name, encoding=s.SCHEMA_ENCODING, data=s.schema_bytes(schema_name)
+                    name=schema_name, encoding=schema_encoding, data=s.schema_bytes(schema_name)
                 )
                 self._schema_ids[schema_name] = schema_id
             channel_id = self._mcap.register_channel(
-                topic=topic, message_encoding=s.MESSAGE_ENCODING, schema_id=schema_id, metadata=metadata or {}
+                topic=topic, message_encoding=message_encoding, schema_id=schema_id, metadata=metadata or {}
             )
             self._channel_ids[topic] = channel_id
             self._sequence[channel_id] = 0
@@ -315,7 +326,7 @@ class RecordingWriter:
         start_time_ns: int,
         block_s: float = 0.1,
     ) -> None:
-        """Write samples of one channel as ``gearcm.VibrationBlock.v1`` messages on ``/vibration/<channel>``.
+        """Write samples of one channel as vibration block messages on ``/vibration/<channel>``.
 
         Parameters
         ----------
@@ -365,8 +376,9 @@ class RecordingWriter:
         if known is None:
             topic = s.vibration_topic(channel)
             metadata = {"channel": channel, **{k: str(v) for k, v in description.items()}}
-            self._channel_id(topic, s.VIBRATION_BLOCK, metadata)
+            self._channel_id(topic, self._block_schema, metadata)
             known = self._vibration[channel] = {**description, "n_samples": 0, "start_time_ns": start}
+            self._headers[channel] = protobuf.encode_block_header(channel, str(quantity), str(unit), rate)
         elif any(known[key] != value for key, value in description.items()):
             raise InvalidInput(
                 f"channel {channel!r} was started as {known['quantity']} in {known['unit']} at "
@@ -378,6 +390,11 @@ class RecordingWriter:
         n_block = max(1, round(block * rate))
         topic = s.vibration_topic(channel)
         starts = range(0, array.size, n_block)
+        if self._block_schema == s.VIBRATION_BLOCK:
+            header = self._headers[channel]
+            for i0, time_ns in zip(starts, _sample_times_ns(start, starts, rate), strict=True):
+                self._add(topic, time_ns, protobuf.encode_block(header, time_ns, array[i0 : i0 + n_block]))
+            return
         for i0, time_ns in zip(starts, _sample_times_ns(start, starts, rate), strict=True):
             message = {
                 "timestamp": _time(time_ns),

@@ -5,23 +5,42 @@
 // Prints one JSON object: {indexed: {...}, stream: {...}}. Each part has the schemas (name, encoding), the
 // channels (topic, schema name, message encoding), message counts per topic, whether log times are
 // non-decreasing in the order the reader yields them (file order for the stream reader), the metadata record
-// names and whether every message decodes as JSON. A reader that fails reports {error: "..."} instead, so a
-// truncated file can be checked too (the indexed reader needs a footer; the stream reader does not).
+// names, whether every message decodes (json: JSON.parse; protobuf: protobufjs with the FileDescriptorSet of
+// its schema record, which is how Foxglove decodes protobuf) and, per topic, the number of samples in the
+// decoded vibration blocks. A reader that fails reports {error: "..."} instead, so a truncated file can be
+// checked too (the indexed reader needs a footer; the stream reader does not).
 import { createReadStream } from "node:fs";
 import { open } from "node:fs/promises";
 
 import { McapIndexedReader, McapStreamReader } from "@mcap/core";
 import { loadDecompressHandlers } from "@mcap/support";
+import protobuf from "protobufjs";
+import descriptor from "protobufjs/ext/descriptor/index.js";
 
 const textDecoder = new TextDecoder();
+const protobufTypes = new Map(); // schema id -> protobufjs Type
 
-function jsonDecodes(data) {
-  try {
-    JSON.parse(textDecoder.decode(data));
-    return true;
-  } catch {
-    return false;
+function protobufType(schema) {
+  let type = protobufTypes.get(schema.id);
+  if (!type) {
+    const set = descriptor.FileDescriptorSet.decode(schema.data);
+    type = protobuf.Root.fromDescriptor(set).lookupType(schema.name);
+    protobufTypes.set(schema.id, type);
   }
+  return type;
+}
+
+// The decoded message (a plain object), or undefined if it does not decode.
+function decode(channel, schema, data) {
+  try {
+    if (channel.messageEncoding === "json") return JSON.parse(textDecoder.decode(data));
+    if (channel.messageEncoding === "protobuf" && schema?.encoding === "protobuf") {
+      return protobufType(schema).toObject(protobufType(schema).decode(data), { defaults: true });
+    }
+  } catch {
+    return undefined;
+  }
+  return undefined;
 }
 
 function describe(schemasById, channelsById) {
@@ -39,26 +58,34 @@ class MessageTally {
   constructor() {
     this.counts = {};
     this.logTimesNonDecreasing = true;
-    this.allJson = true;
+    this.allDecode = true;
+    this.sampleCounts = {};
     this.lastLogTime = -1n;
     this.firstLogTime = null;
     this.lastLogTimeSeen = null;
   }
 
-  add(topic, message) {
+  add(topic, message, channel, schema) {
     this.counts[topic] = (this.counts[topic] ?? 0) + 1;
     if (message.logTime < this.lastLogTime) this.logTimesNonDecreasing = false;
     this.lastLogTime = message.logTime;
     this.firstLogTime ??= message.logTime;
     this.lastLogTimeSeen = message.logTime;
-    if (!jsonDecodes(message.data)) this.allJson = false;
+    const decoded = decode(channel, schema, message.data);
+    if (decoded === undefined) this.allDecode = false;
+    const samples = decoded?.samples ?? [];
+    const samplesF64 = decoded?.samples_f64 ?? decoded?.samplesF64 ?? [];
+    if (samples.length + samplesF64.length > 0) {
+      this.sampleCounts[topic] = (this.sampleCounts[topic] ?? 0) + samples.length + samplesF64.length;
+    }
   }
 
   result() {
     return {
       messageCounts: this.counts,
       logTimesNonDecreasing: this.logTimesNonDecreasing,
-      allMessagesJson: this.allJson,
+      allMessagesDecode: this.allDecode,
+      sampleCounts: this.sampleCounts,
       firstLogTime: this.firstLogTime === null ? null : this.firstLogTime.toString(),
       lastLogTime: this.lastLogTimeSeen === null ? null : this.lastLogTimeSeen.toString(),
     };
@@ -78,10 +105,10 @@ async function checkIndexed(path, decompressHandlers) {
       },
     };
     const reader = await McapIndexedReader.Initialize({ readable, decompressHandlers });
-    const topicById = new Map([...reader.channelsById.values()].map((c) => [c.id, c.topic]));
     const tally = new MessageTally();
     for await (const message of reader.readMessages({ validateCrcs: true })) {
-      tally.add(topicById.get(message.channelId), message);
+      const channel = reader.channelsById.get(message.channelId);
+      tally.add(channel.topic, message, channel, reader.schemasById.get(channel.schemaId));
     }
     const metadataNames = [];
     for await (const metadata of reader.readMetadata()) metadataNames.push(metadata.name);
@@ -111,7 +138,10 @@ async function checkStream(path, decompressHandlers) {
       if (record.type === "Schema") schemasById.set(record.id, record);
       else if (record.type === "Channel") channelsById.set(record.id, record);
       else if (record.type === "Metadata") metadataNames.push(record.name);
-      else if (record.type === "Message") tally.add(channelsById.get(record.channelId)?.topic, record);
+      else if (record.type === "Message") {
+        const channel = channelsById.get(record.channelId);
+        tally.add(channel?.topic, record, channel ?? {}, schemasById.get(channel?.schemaId));
+      }
     }
   }
   return {

@@ -377,7 +377,7 @@ def test_request_log_rotates_by_size_and_time_and_counts_drops(tmp_path):
         deadline = time.monotonic() + 10
         while log.logged < k + 1 and time.monotonic() < deadline:
             time.sleep(0.01)
-    assert len(set(ids)) == 3  # each ~90 kB entry passes 64 kB: a new file per request
+    assert len(set(ids)) == 3  # each 80 kB entry (20k float32 samples) passes 64 kB: a new file each
     deadline = time.monotonic() + 10
     while log.files_finished < 3 and time.monotonic() < deadline:  # the last one by age, while idle
         time.sleep(0.05)

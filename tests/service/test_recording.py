@@ -63,6 +63,17 @@ def make_signal(duration_s: float = 1.05, fs: float = FS, seed: int = 0) -> Sign
     return Signal(fs, channels, labels, params)
 
 
+def protobuf_class(descriptor_set: bytes, name: str):
+    """The message class of ``name`` built by the protobuf package from a stored FileDescriptorSet: an
+    independent decoder of our hand-encoded wire format."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    pool = descriptor_pool.DescriptorPool()
+    for file in descriptor_pb2.FileDescriptorSet.FromString(descriptor_set).file:
+        pool.Add(file)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
+
+
 def chunk_messages(data: bytes) -> list[tuple[int, list[Message]]]:
     """(end offset, messages) of every chunk of a finished file, read with the mcap library as an oracle."""
     stream = io.BytesIO(data)
@@ -98,7 +109,7 @@ def test_signal_round_trip_is_exact(tmp_path):
         metadata = reader.metadata()
         assert metadata["gearcm.labels"] == sig.labels
         assert metadata["gearcm.params"] == sig.params
-        assert metadata["gearcm.software"]["schemas"] == sorted(s.SCHEMAS)
+        assert metadata["gearcm.software"]["schemas"] == list(s.SCHEMA_NAMES)
         blocks = list(reader.iter_blocks())
         # 1.05 s at 5 kHz in 500-sample blocks: 10 full + 1 partial block per channel.
         assert len(blocks) == 3 * 11
@@ -150,8 +161,10 @@ def test_write_to_bytesio_and_to_a_stream_without_tell():
 
 
 def test_messages_follow_their_json_schemas():
-    """Every message the writer produces validates against the JSON Schema stored with it (what Foxglove
-    relies on), and features/diagnosis come back from iter_topic as written."""
+    """Every JSON message the writer produces validates against the JSON Schema stored with it (what Foxglove
+    relies on), the vibration block decodes with the protobuf package from the FileDescriptorSet stored with
+    it (see test_protobuf_block_decodes_with_the_protobuf_package for the fields), and features/diagnosis
+    come back from iter_topic as written."""
     jsonschema_rs = pytest.importorskip("jsonschema_rs")
     buffer = io.BytesIO()
     with RecordingWriter(buffer) as w:
@@ -172,9 +185,14 @@ def test_messages_follow_their_json_schemas():
     reader = make_reader(buffer)
     n = 0
     for schema, channel, message in reader.iter_messages():
-        assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
-        validator = jsonschema_rs.validator_for(orjson.loads(schema.data))
-        validator.validate(orjson.loads(message.data))
+        if channel.topic == "/vibration/acc":
+            assert (schema.encoding, channel.message_encoding) == ("protobuf", "protobuf")
+            block = protobuf_class(schema.data, schema.name).FromString(message.data)
+            assert block.channel == "acc" and len(block.samples_f64) == 1000
+        else:
+            assert schema.encoding == "jsonschema" and channel.message_encoding == "json"
+            validator = jsonschema_rs.validator_for(orjson.loads(schema.data))
+            validator.validate(orjson.loads(message.data))
         n += 1
     assert n == 1 + 1 + 1 + 1  # one 0.1 s block, one state, one features, one diagnosis
     rec = RecordingReader(buffer)
@@ -401,7 +419,9 @@ def test_file_from_another_logger_is_read():
         use_summary_offsets=False,
     )
     writer.start()
-    schema_id = writer.register_schema(s.VIBRATION_BLOCK, "jsonschema", s.schema_bytes(s.VIBRATION_BLOCK))
+    schema_id = writer.register_schema(
+        s.VIBRATION_BLOCK_JSON, "jsonschema", s.schema_bytes(s.VIBRATION_BLOCK_JSON)
+    )
     channel_id = writer.register_channel("/vibration/acc_x", "json", schema_id)
     writer.add_metadata("gearcm.labels", {"state": "normal", "source": json.dumps("bench 3")})
     fs, block = 25600.0, 2560
@@ -652,3 +672,76 @@ def test_docs_match_the_schemas():
         s.METADATA_CHANNELS,
     ):
         assert f"`{word}" in doc, word
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_protobuf_block_decodes_with_the_protobuf_package(dtype):
+    """Our hand-written wire encoding of gearcm.v2.VibrationBlock is what the protobuf package (built from the
+    FileDescriptorSet in the schema record, as Foxglove does) decodes: timestamp seconds and nanoseconds,
+    the channel description, and the samples bit-exactly in field 6 (float32) or 7 (float64), the other
+    left empty."""
+    buffer = io.BytesIO()
+    x = np.random.default_rng(2).standard_normal(2500).astype(dtype)
+    with RecordingWriter(buffer, sample_precision="float32" if dtype == np.float32 else "float64") as w:
+        w.write_vibration("acc", x, 25000.0, "acceleration", "m/s^2", start_time_ns=3 * NS + 7)
+    buffer.seek(0)
+    messages = list(make_reader(buffer).iter_messages())
+    assert len(messages) == 1  # 0.1 s blocks of 2500 samples
+    schema, channel, message = messages[0]
+    assert (schema.name, schema.encoding, channel.message_encoding) == (s.VIBRATION_BLOCK, "protobuf", "protobuf")
+    block = protobuf_class(schema.data, s.VIBRATION_BLOCK).FromString(message.data)
+    assert (block.timestamp.seconds, block.timestamp.nanos) == (3, 7)
+    assert (block.channel, block.quantity, block.unit, block.sample_rate_hz) == (
+        "acc", "acceleration", "m/s^2", 25000.0
+    )
+    stored, empty = (block.samples, block.samples_f64) if dtype == np.float32 else (block.samples_f64, block.samples)
+    assert len(empty) == 0
+    assert_array_equal(np.array(stored, dtype=dtype), x)
+
+
+def test_protobuf_file_from_another_logger_is_read():
+    """A file whose blocks a user's logger encoded with the protobuf package from our FileDescriptorSet (no
+    channel metadata, the first block's zero timestamp left out as proto3 does) reads back: samples, block
+    times and the channel description, which then comes from the first message."""
+    cls = protobuf_class(s.schema_bytes(s.VIBRATION_BLOCK), s.VIBRATION_BLOCK)
+    buffer = io.BytesIO()
+    writer = Writer(buffer)
+    writer.start()
+    schema_id = writer.register_schema(s.VIBRATION_BLOCK, "protobuf", s.schema_bytes(s.VIBRATION_BLOCK))
+    channel_id = writer.register_channel("/vibration/acc_x", "protobuf", schema_id)
+    fs, block = 25600.0, 2560
+    x = np.random.default_rng(5).standard_normal(3 * block).astype(np.float32)
+    for k in range(3):
+        t_ns = round(k * block * NS / fs)
+        message = cls(channel="acc_x", quantity="acceleration", unit="g", sample_rate_hz=fs)
+        message.timestamp.seconds, message.timestamp.nanos = divmod(t_ns, NS)
+        message.samples.extend(x[k * block : (k + 1) * block].tolist())
+        writer.add_message(channel_id, log_time=t_ns, publish_time=t_ns, data=message.SerializeToString())
+    writer.finish()
+    reader = RecordingReader(io.BytesIO(buffer.getvalue()))
+    [info] = reader.channels()
+    assert (info.name, info.quantity, info.unit, info.sample_rate_hz) == ("acc_x", "acceleration", "g", fs)
+    blocks = list(reader.iter_blocks("acc_x"))
+    assert [b.time_ns for b in blocks] == [0, 100 * NS // 1000, 200 * NS // 1000]
+    assert_array_equal(reader.read_channel("acc_x"), x.astype(np.float64))
+
+
+def test_damaged_protobuf_block_is_a_corrupt_recording():
+    """A vibration message whose protobuf bytes are cut (a field running past the end of the message) is
+    reported as CorruptRecording naming the topic, not a traceback."""
+    from service.recording import protobuf
+
+    header = protobuf.encode_block_header("acc", "acceleration", "g", 1000.0)
+    good = protobuf.encode_block(header, 0, np.arange(100, dtype=np.float32))
+    # cut short; then an extra field 6 element of wire type I32 with 1 of its 4 bytes
+    for bad in (good[:-3], good + b"\x35\x00"):
+        buffer = io.BytesIO()
+        writer = Writer(buffer)
+        writer.start()
+        schema_id = writer.register_schema(s.VIBRATION_BLOCK, "protobuf", s.schema_bytes(s.VIBRATION_BLOCK))
+        channel_id = writer.register_channel("/vibration/acc", "protobuf", schema_id)
+        writer.add_message(channel_id, log_time=0, publish_time=0, data=bad)
+        writer.finish()
+        reader = RecordingReader(io.BytesIO(buffer.getvalue()))
+        with pytest.raises(CorruptRecording, match="/vibration/acc"):
+            reader.read_channel("acc")

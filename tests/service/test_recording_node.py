@@ -29,7 +29,8 @@ def node_checker() -> Path:
     node, npm = shutil.which("node"), shutil.which("npm")
     if node is None or npm is None:
         pytest.skip("node/npm not installed: the independent @mcap/core check needs them")
-    if not (NODE_DIR / "node_modules" / "@mcap" / "core").is_dir():
+    modules = NODE_DIR / "node_modules"
+    if not all((modules / name).is_dir() for name in ("@mcap/core", "@mcap/support", "protobufjs")):
         command = [npm, "install", "--no-audit", "--no-fund", "--no-package-lock"]
         done = subprocess.run(command, cwd=NODE_DIR, capture_output=True, text=True, timeout=600)
         if done.returncode != 0:
@@ -62,9 +63,11 @@ def make_signal() -> Signal:
 
 def test_write_signal_reads_in_mcap_core(tmp_path, node_checker):
     """The indexed and the streaming @mcap/core readers both read a write_signal file completely: the same
-    jsonschema schemas, the channels with their schema names and json encoding, per-topic message counts
-    equal to what the Python reader reports (13 blocks of 0.1 s per channel), non-decreasing log times in
-    file order, every message valid JSON, zstd chunks and the three gearcm metadata records."""
+    schemas (protobuf vibration blocks, jsonschema operating state), the channels with their schema names and
+    encodings, per-topic message counts equal to what the Python reader reports (13 blocks of 0.1 s per
+    channel), every message decoded (protobufjs from the stored FileDescriptorSet, as Foxglove does; JSON)
+    with all 24600 samples of each channel, non-decreasing log times in file order, zstd chunks and the
+    three gearcm metadata records."""
     sig = make_signal()
     path = tmp_path / "signal.mcap"
     write_signal(path, sig, start_time_ns=2 * NS, chunk_size=128 * 1024)
@@ -85,13 +88,16 @@ def test_write_signal_reads_in_mcap_core(tmp_path, node_checker):
         checked = result[part]
         assert "error" not in checked, checked
         assert {(x["name"], x["encoding"]) for x in checked["schemas"]} == {
-            (s.VIBRATION_BLOCK, "jsonschema"),
+            (s.VIBRATION_BLOCK, "protobuf"),
             (s.OPERATING_STATE, "jsonschema"),
         }
         assert {c["topic"]: c["schema"] for c in checked["channels"]} == expected_channels
-        assert all(c["messageEncoding"] == "json" for c in checked["channels"])
+        assert {c["topic"]: c["messageEncoding"] for c in checked["channels"]} == {
+            topic: "json" if topic == s.TOPIC_OPERATING_STATE else "protobuf" for topic in expected_channels
+        }
         assert checked["messageCounts"] == python_counts
-        assert checked["logTimesNonDecreasing"] and checked["allMessagesJson"]
+        assert checked["logTimesNonDecreasing"] and checked["allMessagesDecode"]
+        assert checked["sampleCounts"] == {s.vibration_topic(name): sig.n_samples for name in sig.channels}
         assert checked["firstLogTime"] == str(2 * NS)
         assert int(checked["lastLogTime"]) == 2 * NS + 12 * NS // 10
         assert {"gearcm.labels", "gearcm.params", "gearcm.software"} <= set(checked["metadataNames"])
@@ -126,7 +132,8 @@ def test_request_log_and_truncated_log_read_in_mcap_core(tmp_path, node_checker)
                 },
             )
     full = run_checker(node_checker, path)["indexed"]
-    assert {x["name"] for x in full["schemas"]} == set(s.SCHEMAS)
+    assert {x["name"] for x in full["schemas"]} == set(s.SCHEMA_NAMES) - {s.VIBRATION_BLOCK_JSON}
+    assert full["allMessagesDecode"] and full["sampleCounts"] == {"/vibration/acc": 5 * 20000}
     assert full["messageCounts"] == {
         "/vibration/acc": 50,
         "/operating_state": 5,
