@@ -393,20 +393,23 @@ def _periodic_sample(rec, h, t_first, fs, nsamp, period, p, ktab, etab, dth, geo
 def _sample_nodes_periodic(sig, h, tau0, fs, nsamp, out):
     """Sample n_r-periodic node signals (3, n_r), spacing h, at τ = tau0 + k/fs by 4-point cubic Lagrange."""
     n_r = sig.shape[1]
-    period = n_r * h
+    inv_h = 1.0 / h
+    step = 1.0 / (fs * h)  # nodes per sample
+    u0 = (tau0 * inv_h) % n_r
     for k in range(nsamp):
-        tau = (tau0 + k / fs) % period
-        u = tau / h
-        i = int(math.floor(u)) - 1
-        x = u - i
-        w0 = -(x - 1.0) * (x - 2.0) * (x - 3.0) / 6.0
-        w1 = x * (x - 2.0) * (x - 3.0) / 2.0
-        w2 = -x * (x - 1.0) * (x - 3.0) / 2.0
-        w3 = x * (x - 1.0) * (x - 2.0) / 6.0
-        i0 = i % n_r
-        i1 = (i + 1) % n_r
-        i2 = (i + 2) % n_r
-        i3 = (i + 3) % n_r
+        u = u0 + k * step
+        u -= n_r * math.floor(u / n_r)  # in [0, n_r)
+        fl = math.floor(u)
+        i = int(fl) - 1
+        x = u - fl + 1.0
+        w0 = -(x - 1.0) * (x - 2.0) * (x - 3.0) * (1.0 / 6.0)
+        w1 = x * (x - 2.0) * (x - 3.0) * 0.5
+        w2 = -x * (x - 1.0) * (x - 3.0) * 0.5
+        w3 = x * (x - 1.0) * (x - 2.0) * (1.0 / 6.0)
+        i0 = i + n_r if i < 0 else i
+        i1 = i + 1 if i + 1 < n_r else i + 1 - n_r
+        i2 = i + 2 if i + 2 < n_r else i + 2 - n_r
+        i3 = i + 3 if i + 3 < n_r else i + 3 - n_r
         for c in range(sig.shape[0]):
             out[c, k] = w0 * sig[c, i0] + w1 * sig[c, i1] + w2 * sig[c, i2] + w3 * sig[c, i3]
 
@@ -578,15 +581,24 @@ def integrate(p: Lumped, mesh: MeshStiffness, sample_rate_hz: float, n_samples: 
     nper = int(math.ceil(t_mesh * wn / FAST_WN_H))
     h = t_mesh / nper
     n_r = nper * p.z1  # steps per revolution
-    # integrate at most settle + one revolution (at least one revolution when filtering)
-    t_span = t0 + period if antialias is not None else min(t_last, t0 + period)
-    nsteps = int(math.ceil(t_span / h)) + 3
     k_exit, h_exit = -1, 0.0
     if args[3][0] != 0.0:  # exact contact: the exit instant's place within a mesh period
         geo = args[3]
         t_exit = ((geo[2] - geo[1]) % geo[3]) / (geo[4] * p.omega1)
         k_exit = int(math.floor(t_exit / h))
         h_exit = t_exit - k_exit * h
+    if antialias is not None and _mesh_periodic(args):
+        # every pinion tooth alike (healthy, or uniformly worn; the wheel is always healthy): the steady
+        # state repeats every mesh period, so settle + two mesh periods give the whole revolution
+        nsteps = int(math.ceil(t0 / h)) + 2 * nper + 3
+        rec = _rk4_dense_mesh(y0, h, nsteps, nper, k_exit, h_exit, pv, *args)
+        if _is_periodic(rec, h, t_mesh):  # filter and sample one mesh period (its spectrum is the same)
+            i_m = nsteps - 3 - nper
+            st = rec[i_m : i_m + nper]
+            return pack(_sample_filtered(p, st, h, t0 - i_m * h, sample_rate_hz, n_samples, antialias), h, True)
+    # integrate at most settle + one revolution (at least one revolution when filtering)
+    t_span = t0 + period if antialias is not None else min(t_last, t0 + period)
+    nsteps = int(math.ceil(t_span / h)) + 3
     rec = _rk4_dense_mesh(y0, h, nsteps, nper, k_exit, h_exit, pv, *args)
     need_period = antialias is not None or t_last > t0 + period
     if need_period and not _is_periodic(rec, h, period):
@@ -598,16 +610,33 @@ def integrate(p: Lumped, mesh: MeshStiffness, sample_rate_hz: float, n_samples: 
     if antialias is None:
         _periodic_sample(rec, h, t0, sample_rate_hz, n_samples, period, pv, *args, out)
         return pack(out, h, True)
-    # one revolution of nodes: y1, ẏ1 and δ from the state, low-passed as a periodic signal; the
-    # acceleration is the spectral derivative of the low-passed velocity (ÿ1 itself steps where pairs
-    # enter and leave contact, and its node samples would alias those steps' harmonics)
+    # one revolution of nodes, low-passed as a periodic signal
     i_a = nsteps - 3 - n_r
-    st = rec[i_a : i_a + n_r]
+    out = _sample_filtered(p, rec[i_a : i_a + n_r], h, t0 - i_a * h, sample_rate_hz, n_samples, antialias)
+    return pack(out, h, True)
+
+
+def _mesh_periodic(args) -> bool:
+    """Whether the mesh repeats every mesh period: exact contact with every pinion tooth on the same curve."""
+    geo, tstate = args[3], args[4]
+    return bool(geo[0] != 0.0 and np.all(tstate == tstate[0]))
+
+
+def _sample_filtered(p: Lumped, st: np.ndarray, h: float, tau0: float, sample_rate_hz: float, n_samples: int,
+                     antialias: float) -> np.ndarray:
+    """Sensor channels from one period of state nodes ``st`` (n, 12), spacing h, node 0 at τ = 0.
+
+    y1, ẏ1 and δ are low-passed as periodic signals; the acceleration is the spectral derivative of the
+    low-passed velocity (ÿ1 itself steps where pairs enter and leave contact, and its node samples would
+    alias those steps' harmonics). Sample k is taken at τ = tau0 + k/fs. Returns (3, n_samples).
+    """
+    n_r = st.shape[0]
     delta = p.rb1 * st[:, 2] - p.rb2 * st[:, 5] + (st[:, 0] - st[:, 3]) * p.sin_a + (st[:, 1] - st[:, 4]) * p.cos_a
     X = np.fft.rfft(np.stack([st[:, 1], st[:, 7], delta]), axis=-1)
     f = np.fft.rfftfreq(n_r, h)
     X *= antialias_response(f, sample_rate_hz, antialias)
     X[1] *= 2j * np.pi * f  # d/dt of the velocity
     nodes = np.ascontiguousarray(np.fft.irfft(X, n_r, axis=-1))
-    _sample_nodes_periodic(nodes, h, t0 - i_a * h, sample_rate_hz, n_samples, out)
-    return pack(out, h, True)
+    out = np.empty((3, n_samples))
+    _sample_nodes_periodic(nodes, h, tau0, sample_rate_hz, n_samples, out)
+    return out

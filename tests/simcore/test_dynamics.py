@@ -180,12 +180,14 @@ def test_crack_sidebands_grow_with_crack(crack_spectra, channel):
 @pytest.mark.parametrize("faults", [
     FaultState(cracks=(Crack(1.5e-3),), wear=Wear(1e7)),
     FaultState(),
-], ids=["compound", "normal"])
+    FaultState(wear=Wear(2e7)),
+], ids=["compound", "normal", "worn"])
 def test_fast_integrator_matches_rk4(paper, faults):
-    """The fast integrator (periodic steady state from one revolution) agrees with the RK4 reference over a 1
-    s record to within 0.5 % of the signal's peak-to-peak, max abs difference (PHYSICS.md §6), for
-    displacement, acceleration and DTE. Measured for the compound case (1.5 mm crack + 1e7 cycles):
-    displacement 0.009 %, acceleration 0.07 %, DTE 0.004 %; healthy: 0.008 %, 0.06 %, 0.004 %."""
+    """The fast integrator (periodic steady state from one revolution; for the normal and the uniformly
+    worn gear, whose teeth are all alike, from one mesh period) agrees with the RK4 reference over a 1 s
+    record to within 0.5 % of the signal's peak-to-peak, max abs difference (PHYSICS.md §6), for
+    displacement, acceleration and DTE. Measured: compound (1.5 mm crack + 1e7 cycles) 0.007 %, 0.16 %,
+    0.004 %; normal 0.007 %, 0.16 %, 0.003 %; worn 0.008 %, 0.14 %, 0.009 %."""
     fast = simcore.simulate(_scenario(paper, faults=faults, duration_s=1.0, integrator="fast"))
     ref = simcore.simulate(_scenario(paper, faults=faults, duration_s=1.0, integrator="rk4"))
     for ch in ("displacement_y", "acceleration_y", "dte"):
