@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.interpolate import CubicSpline
 
@@ -144,18 +145,28 @@ def upsample2(x: np.ndarray) -> np.ndarray:
     return y
 
 
-def _catmull_rom(y: np.ndarray, pos: np.ndarray) -> np.ndarray:
-    """``y`` read at fractional sample positions ``pos`` (1 <= pos <= len(y) − 3) by Catmull-Rom interpolation."""
-    i0 = pos.astype(np.intp)
-    np.clip(i0, 1, y.shape[0] - 3, out=i0)
-    w = pos - i0
-    w2 = w * w
-    w3 = w2 * w
-    g = y[i0 - 1] * (w2 - 0.5 * (w3 + w))
-    g += y[i0] * (1.5 * w3 - 2.5 * w2 + 1.0)
-    g += y[i0 + 1] * (2.0 * w2 + 0.5 * (w - 3.0 * w3))
-    g += y[i0 + 2] * (0.5 * (w3 - w2))
-    return g
+@numba.njit(cache=True)
+def _catmull_rom_sum(y, pos, total):
+    """Add to ``total[j]`` the values of ``y`` at the fractional sample positions ``pos[r, j]`` (clipped to
+    [1, len(y) − 3]), read by Catmull-Rom interpolation, summed over the rows r."""
+    hi = y.shape[0] - 3
+    for r in range(pos.shape[0]):
+        for j in range(pos.shape[1]):
+            p = pos[r, j]
+            i0 = int(p)
+            if i0 < 1:
+                i0 = 1
+            elif i0 > hi:
+                i0 = hi
+            w = p - i0
+            w2 = w * w
+            w3 = w2 * w
+            total[j] += (
+                y[i0 - 1] * (w2 - 0.5 * (w3 + w))
+                + y[i0] * (1.5 * w3 - 2.5 * w2 + 1.0)
+                + y[i0 + 1] * (2.0 * w2 + 0.5 * (w - 3.0 * w3))
+                + y[i0 + 2] * (0.5 * (w3 - w2))
+            )
 
 
 def revolution_times(
@@ -315,7 +326,7 @@ def time_synchronous_average(
             pos = (starts[r:stop] * fs2)[:, None] + (periods[r:stop] * fs2)[:, None] * frac[None, :]
         else:
             pos = spline(np.arange(r, stop)[:, None] + frac[None, :]) * fs2
-        total += _catmull_rom(x2, pos).sum(axis=0)
+        _catmull_rom_sum(x2, np.ascontiguousarray(pos), total)
     average = total / n_rev
 
     # Band-limit to the recording's Nyquist order, then interpolate to m_out points by zero-padding the orders.
