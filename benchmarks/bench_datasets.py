@@ -5,7 +5,7 @@ Run::
     .venv/bin/python benchmarks/bench_datasets.py                 # 400 signals of 1 s at 20 kHz, 2 workers
     .venv/bin/python benchmarks/bench_datasets.py --n-signals 1000 --workers 2
 
-What is counted: simulation, features (on the spec's quantity channel), JSON encoding, zstd chunk compression
+What is counted: simulation, features (on the spec's quantity channel), protobuf encoding, chunk compression
 and writing the MCAP shards and feature parts — i.e. a whole ``generate()`` call on warm workers (the pool and
 the cluster are started, and each worker has run one task, before the clock starts; the start-up time is
 printed separately). Both executors run the same spec in the same process, one after the other, and the two
@@ -42,34 +42,48 @@ def _last_run(folder: Path) -> dict:
 
 
 def _write_breakdown(spec) -> dict[str, float]:
-    """Where the writing time of one signal goes: JSON encoding vs zstd (level 3, what the mcap library
-    uses, and level 1), for float32 and float64 samples. Milliseconds per 1 s signal (all its channels)."""
+    """Where the writing time of one signal goes: encoding its 0.1 s blocks as protobuf (what the writer
+    does) or as JSON (the format's first version), then compressing them with lz4 (what dataset shards use)
+    or zstd level 3. Milliseconds per 1 s signal (all its channels), float32 samples."""
+    import lz4.frame
     import orjson
     import zstandard
 
     from service.datasets import generate_signal
+    from service.recording import protobuf
 
     g = generate_signal(spec, 1)
+    blocks = [
+        (c, c.samples.astype(np.float32)[i : i + 2000])
+        for c in g.signal.channels.values()
+        for i in range(0, c.samples.size, 2000)
+    ]
+    headers = {
+        c.name: protobuf.encode_block_header(c.name, c.quantity, c.unit, g.signal.sample_rate_hz)
+        for c in g.signal.channels.values()
+    }
+    encoders = {
+        "protobuf": lambda: b"".join(protobuf.encode_block(headers[c.name], 0, x) for c, x in blocks),
+        "json": lambda: b"".join(
+            orjson.dumps({"samples": x}, option=orjson.OPT_SERIALIZE_NUMPY) for _, x in blocks
+        ),
+    }
     out = {}
-    for dtype in (np.float32, np.float64):
+    for name, encode in encoders.items():
         t0 = time.perf_counter()
         for _ in range(5):
-            payload = b"".join(
-                orjson.dumps(
-                    {"samples": c.samples.astype(dtype)[i : i + 2000]}, option=orjson.OPT_SERIALIZE_NUMPY
-                )
-                for c in g.signal.channels.values()
-                for i in range(0, c.samples.size, 2000)
-            )
-        out[f"json_{dtype.__name__}_ms"] = (time.perf_counter() - t0) / 5 * 1e3
-        for level in (3, 1):
-            comp = zstandard.ZstdCompressor(level=level)
+            payload = encode()
+        out[f"{name}_ms"] = (time.perf_counter() - t0) / 5 * 1e3
+        out[f"{name}_MB"] = len(payload) / 1e6
+        for codec, compress in (
+            ("lz4", lz4.frame.compress),
+            ("zstd3", zstandard.ZstdCompressor(level=3).compress),
+        ):
             t0 = time.perf_counter()
             for _ in range(5):
-                packed = comp.compress(payload)
-            out[f"zstd{level}_{dtype.__name__}_ms"] = (time.perf_counter() - t0) / 5 * 1e3
-            out[f"zstd{level}_{dtype.__name__}_ratio"] = len(payload) / len(packed)
-        out[f"json_{dtype.__name__}_MB"] = len(payload) / 1e6
+                packed = compress(payload)
+            out[f"{name}_{codec}_ms"] = (time.perf_counter() - t0) / 5 * 1e3
+            out[f"{name}_{codec}_ratio"] = len(payload) / len(packed)
     return out
 
 
@@ -217,14 +231,13 @@ def main() -> None:
         f"{stages['dynamics_noise_ms']:.1f} ms, features {stages['features_ms']:.1f} ms"
     )
     wb = _write_breakdown(spec)
-    print(
-        f"writing one signal ({len(spec.channels)} channels): JSON float32 {wb['json_float32_ms']:.1f} ms "
-        f"({wb['json_float32_MB']:.2f} MB) vs float64 {wb['json_float64_ms']:.1f} ms "
-        f"({wb['json_float64_MB']:.2f} MB); zstd level 3 (the mcap library's fixed level) float32 "
-        f"{wb['zstd3_float32_ms']:.1f} ms (x{wb['zstd3_float32_ratio']:.1f}), level 1 "
-        f"{wb['zstd1_float32_ms']:.1f} ms (x{wb['zstd1_float32_ratio']:.1f}); float64 level 3 "
-        f"{wb['zstd3_float64_ms']:.1f} ms"
-    )
+    for name in ("protobuf", "json"):
+        print(
+            f"writing one signal ({len(spec.channels)} channels, float32) as {name} blocks: encode "
+            f"{wb[f'{name}_ms']:.2f} ms ({wb[f'{name}_MB']:.2f} MB), then lz4 {wb[f'{name}_lz4_ms']:.2f} ms "
+            f"(x{wb[f'{name}_lz4_ratio']:.1f}) or zstd-3 {wb[f'{name}_zstd3_ms']:.2f} ms "
+            f"(x{wb[f'{name}_zstd3_ratio']:.1f})"
+        )
     if a.out is None:
         shutil.rmtree(scratch, ignore_errors=True)
 

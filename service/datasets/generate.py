@@ -53,8 +53,9 @@ from service.recording import RecordingReader, RecordingWriter
 from .executor import Executor, LocalExecutor
 from .spec import STATES, DatasetSpec, SignalParameters, scenario, signal_parameters, state_counts
 
-#: Chunk compression of the MCAP shards: lz4 compresses a 1 s, 4-channel float32 signal in ~1 ms against
-#: ~4 ms for the mcap library's fixed zstd level 3 (benchmarks/bench_datasets.py), and @mcap/core reads both.
+#: Chunk compression of the MCAP shards: lz4 compresses the protobuf blocks of a 1 s, 4-channel float32 signal
+#: in ~0.12 ms (x1.33) against ~0.5 ms (x1.52) for the mcap library's fixed zstd level 3
+#: (benchmarks/bench_datasets.py); @mcap/core and Foxglove read both.
 SHARD_COMPRESSION = "lz4"
 
 __all__ = [
