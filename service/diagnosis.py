@@ -334,10 +334,12 @@ class Diagnosis:
         }
 
     def log_diagnosis(self) -> dict:
-        """The diagnosis as the ``gearcm.Diagnosis.v1`` message takes it (state = most probable state)."""
+        """The diagnosis as the ``gearcm.Diagnosis.v1`` message takes it: ``state`` is the most probable state,
+        ``reported_state`` what the service answered (``unknown`` when out of distribution)."""
         d = self.diagnosis
         return {
             "state": d["predicted_state"],
+            "reported_state": d["state"],
             "probabilities": d["probabilities"],
             "ood": d["ood"],
             "severity": d["severity"],

@@ -23,6 +23,7 @@ import fcntl
 import logging
 import os
 import secrets
+import socket
 import sqlite3
 import threading
 import time
@@ -507,6 +508,37 @@ class SharedExecutor:
                 with contextlib.suppress(Exception):
                     self._executor.close()
                 self._executor = None
+
+    def status(self, timeout_s: float = 0.5) -> dict[str, Any] | None:
+        """The Dask scheduler's health for ``GET /health``, or None without a configured scheduler.
+
+        ``reachable``: a TCP connection to the scheduler's address opens within ``timeout_s``. ``workers``:
+        the worker threads of the connected cluster, once a job has connected to it (None before).
+        """
+        if not self.scheduler:
+            return None
+        out: dict[str, Any] = {"scheduler": self.scheduler, "reachable": False, "workers": None, "error": None}
+        try:
+            host, port = _host_port(self.scheduler)
+            with socket.create_connection((host, port), timeout=timeout_s):
+                out["reachable"] = True
+        except (OSError, ValueError) as e:
+            out["error"] = f"cannot connect to the Dask scheduler {self.scheduler}: {e}"
+            return out
+        executor = self._executor
+        if executor is not None:
+            with contextlib.suppress(Exception):
+                out["workers"] = int(executor.workers)
+        return out
+
+
+def _host_port(address: str) -> tuple[str, int]:
+    """(host, port) of a Dask address such as ``tcp://scheduler:8786`` (default port 8786)."""
+    rest = address.split("://", 1)[-1]
+    host, sep, port = rest.rpartition(":")
+    if not sep:
+        return rest, 8786
+    return host.strip("[]"), int(port)
 
 
 def _progress_executor(inner, ctx: JobContext, spec):

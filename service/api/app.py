@@ -190,7 +190,7 @@ def _build_services(settings: Settings) -> tuple[Services, SharedExecutor]:
             queue_size=settings.log_queue_size,
             put_timeout_s=settings.log_queue_timeout_s,
         ).start()
-    return Services(settings, runner, registry, diagnoser, request_log), executor
+    return Services(settings, runner, registry, diagnoser, request_log, executor), executor
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

@@ -8,7 +8,7 @@ from typing import Annotated
 from fastapi import Depends, Request
 
 from service.diagnosis import Diagnoser, ModelRegistry
-from service.jobs import JobRunner
+from service.jobs import JobRunner, SharedExecutor
 from service.requestlog import RequestLog
 from service.settings import Settings
 
@@ -32,6 +32,7 @@ class Services:
     models: ModelRegistry
     diagnoser: Diagnoser
     request_log: RequestLog | None
+    executor: SharedExecutor | None = None
 
 
 def get_services(request: Request) -> Services:

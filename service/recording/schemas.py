@@ -159,6 +159,12 @@ _DIAGNOSIS_SCHEMA = {
     "properties": {
         "timestamp": _time("Time the diagnosis applies to"),
         "state": {"type": "string", "enum": list(DIAGNOSIS_STATES), "description": "Most probable state"},
+        "reported_state": {
+            "type": "string",
+            "enum": [*DIAGNOSIS_STATES, "unknown"],
+            "description": "What the service answered: the most probable state, or unknown when ood "
+            "(optional; added in gearcm 0.2, older files lack it)",
+        },
         "probabilities": {
             "type": "object",
             "description": "Class probabilities, summing to 1",

@@ -452,7 +452,8 @@ class RecordingWriter:
 
         ``diagnosis`` has ``state``, ``probabilities`` (normal, cracked, worn, compound), ``ood``,
         ``severity`` (``crack_length_m``, ``wear_cycles_log10``, each a number or None) and
-        ``model_version``; other keys are ignored.
+        ``model_version``; optionally ``reported_state`` (the state answered: ``state``, or ``unknown`` when
+        out of distribution); other keys are ignored.
         """
         self._check_open()
         time_ns = _check_time_ns("time_ns", time_ns)
@@ -482,6 +483,13 @@ class RecordingWriter:
             },
             "model_version": str(diagnosis["model_version"]),
         }
+        reported = diagnosis.get("reported_state")
+        if reported is not None:
+            if reported not in (*s.DIAGNOSIS_STATES, "unknown"):
+                raise InvalidInput(
+                    f"diagnosis reported_state must be one of {(*s.DIAGNOSIS_STATES, 'unknown')}, got {reported!r}"
+                )
+            message["reported_state"] = reported
         self._channel_id(s.TOPIC_DIAGNOSIS, s.DIAGNOSIS)
         self._add(s.TOPIC_DIAGNOSIS, time_ns, orjson.dumps(message))
 

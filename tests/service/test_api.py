@@ -43,6 +43,7 @@ def test_health_and_version(server):
         h = c.get("/health").json()
         assert h["status"] == "ok" and h["model_ready"] and h["model_id"] == MODEL_ID
         assert h["request_log"]["enabled"] and h["request_log"]["dropped"] == 0
+        assert h["dask"] is None  # no scheduler configured: local processes
         v = c.get("/version").json()
         assert v["model"] == MODEL_ID and v["api"] == "v1"
         assert "gearcm.Diagnosis.v1" in v["schemas"] and v["software"]
@@ -273,6 +274,8 @@ def test_replay_upload_and_by_id_and_recordings(server):
 
 
 def test_request_log_holds_requests_and_answers(make_server):
+    """Each diagnosed request lands in the MCAP request log: its samples bit-exactly, its features, its
+    operating state and its diagnosis (most probable state, and the state the service answered)."""
     s = make_server({"GEARCM_LOG_ROTATE_SECONDS": "3600"})
     xs = [displacement(1.0, seed=k) for k in range(3)]
     with s.client() as c:
@@ -289,12 +292,13 @@ def test_request_log_holds_requests_and_answers(make_server):
         assert len(blocks) == 3
         for b, x in zip(blocks, xs, strict=True):
             assert b.quantity == "displacement" and b.unit == "m" and b.sample_rate_hz == 20000
-            # float32 samples are stored as their shortest decimal: they round back to the same float32
+            # float32 samples are stored as float32 (protobuf field 6): bit-exact
             np.testing.assert_array_equal(b.samples.astype(np.float32), x)
         diags = [m.data for m in rd.iter_topic("/diagnosis")]
         feats = [m.data for m in rd.iter_topic("/features")]
         ops = [m.data for m in rd.iter_topic("/operating_state")]
     assert [d["state"] for d in diags] == [a["predicted_state"] for a in answers]
+    assert [d["reported_state"] for d in diags] == [a["state"] for a in answers]  # "unknown" when ood
     assert_allclose(
         [f["values"]["rms"] for f in feats], [a["features"]["rms"]["value"] for a in answers], rtol=1e-12
     )

@@ -43,6 +43,8 @@ def _wait_port(port: int, proc: subprocess.Popen, timeout_s: float = 30.0) -> No
 
 
 def test_dataset_job_on_a_dask_cluster(make_server, tmp_path):
+    """The compose topology as processes: a dataset job submitted to the API runs on the Dask worker, and
+    /health reports the scheduler reachable with its one worker thread, then degraded once it stops."""
     port = free_port()
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     logs = open(tmp_path / "dask.log", "ab")
@@ -99,12 +101,27 @@ def test_dataset_job_on_a_dask_cluster(make_server, tmp_path):
             assert run["executor"].startswith("DaskExecutor(tcp://127.0.0.1:"), run["executor"]
             manifest = json.loads((s.data_dir / "datasets" / job["id"] / "manifest.json").read_text())
             assert manifest["n_signals"] == 6 and len(manifest["shards"]) == 2
-            assert httpx.get(s.url + "/health").json()["status"] == "ok"
+            health = httpx.get(s.url + "/health").json()
+            assert health["status"] == "ok"
+            assert health["dask"]["scheduler"] == f"tcp://127.0.0.1:{port}" and health["dask"]["reachable"]
+            assert health["dask"]["workers"] == 1  # one worker with one thread, once the job connected
+        # the scheduler stops: /health says so (degraded, with the reason), and still answers 200
+        os.killpg(procs[0].pid, signal.SIGTERM)
+        procs[0].wait(15)
+        deadline = time.monotonic() + 20
+        while (health := httpx.get(s.url + "/health").json())["dask"]["reachable"]:
+            assert time.monotonic() < deadline, health
+            time.sleep(0.2)
+        assert health["status"] == "degraded" and "cannot connect" in health["dask"]["error"]
     finally:
         for p in reversed(procs):
+            if p.poll() is not None:  # already stopped (the scheduler, by the test)
+                continue
             try:
                 os.killpg(p.pid, signal.SIGTERM)
                 p.wait(15)
-            except (ProcessLookupError, subprocess.TimeoutExpired):
+            except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
         logs.close()

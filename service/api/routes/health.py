@@ -22,13 +22,26 @@ class RequestLogStats(BaseModel):
     current_file: str | None = Field(None, description="Recording id of the log being written")
 
 
+class DaskStatus(BaseModel):
+    scheduler: str = Field(description="Configured scheduler address (GEARCM_DASK_SCHEDULER)")
+    reachable: bool = Field(description="Whether a TCP connection to the scheduler opened within 0.5 s")
+    workers: int | None = Field(
+        None, description="Worker threads of the cluster, once a dataset job has connected to it"
+    )
+    error: str | None = Field(None, description="Why the scheduler is not reachable")
+
+
 class Health(BaseModel):
-    status: str = Field(description="`ok`, or `degraded` when no model is ready or log entries were dropped")
+    status: str = Field(
+        description="`ok`, or `degraded` when no model is ready, log entries were dropped, or the configured "
+        "Dask scheduler is unreachable"
+    )
     model_ready: bool
     model_id: str | None
     model_status: str
     jobs_running: int = Field(description="Jobs running in this worker process")
     request_log: RequestLogStats
+    dask: DaskStatus | None = Field(None, description="The Dask scheduler, if one is configured; else null")
 
     model_config = {
         "json_schema_extra": {
@@ -48,6 +61,7 @@ class Health(BaseModel):
                         "files_finished": 2,
                         "current_file": "requests-20250101T120000Z-p7-0003",
                     },
+                    "dask": None,
                 }
             ]
         }
@@ -78,7 +92,13 @@ class Version(BaseModel):
 def health(services: ServicesDep) -> Health:
     loaded = services.diagnoser.refresh()
     log_stats = services.request_log.stats() if services.request_log else {"enabled": False}
-    degraded = loaded is None or log_stats.get("dropped", 0) > 0 or log_stats.get("failed", 0) > 0
+    dask = services.executor.status() if services.executor is not None else None
+    degraded = (
+        loaded is None
+        or log_stats.get("dropped", 0) > 0
+        or log_stats.get("failed", 0) > 0
+        or (dask is not None and not dask["reachable"])
+    )
     return Health(
         status="degraded" if degraded else "ok",
         model_ready=loaded is not None,
@@ -86,6 +106,7 @@ def health(services: ServicesDep) -> Health:
         model_status=services.diagnoser.status,
         jobs_running=services.jobs.active_count(),
         request_log=RequestLogStats(**log_stats),
+        dask=None if dask is None else DaskStatus(**dask),
     )
 
 
@@ -93,5 +114,5 @@ def health(services: ServicesDep) -> Health:
 def version(services: ServicesDep) -> Version:
     loaded = services.diagnoser.refresh()
     return Version(
-        software=__version__, api="v1", model=loaded.id if loaded else None, schemas=sorted(schemas.SCHEMAS)
+        software=__version__, api="v1", model=loaded.id if loaded else None, schemas=list(schemas.SCHEMA_NAMES)
     )
