@@ -124,9 +124,9 @@ def test_signal_round_trip_is_exact(tmp_path):
 
 
 def test_float32_precision_stores_the_float32_rounding():
-    """With sample_precision="float32" the stored decimal is the shortest one that identifies the float32
-    rounding of each sample: cast back to float32 it is that rounding exactly, and as float64 it is within
-    2**-23 of the input (2**-24 for the rounding plus at most as much for the shortest decimal)."""
+    """With sample_precision="float32" the samples are stored as float32 (protobuf field 6): read back and
+    cast to float32 they are the float32 rounding of the input exactly, and as float64 within the float32
+    rounding error, 2**-24 relative."""
     sig = make_signal(0.3)
     buffer = io.BytesIO()
     write_signal(buffer, sig, sample_precision="float32")
@@ -134,7 +134,26 @@ def test_float32_precision_stores_the_float32_rounding():
     back = RecordingReader(buffer).read_channel("acceleration_y")
     original = sig["acceleration_y"]
     assert_array_equal(back.astype(np.float32), original.astype(np.float32))
-    np.testing.assert_allclose(back, original, rtol=2.0**-23, atol=0)
+    np.testing.assert_allclose(back, original, rtol=2.0**-24, atol=0)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_json_blocks_still_write_and_read(dtype):
+    """block_encoding="json" writes the first format version (gearcm.VibrationBlock.v1, jsonschema/json),
+    for tools that read only JSON; it reads back exactly (float64: shortest round-trip decimals; float32:
+    the float32 values). An unknown encoding is refused by name."""
+    x = np.random.default_rng(4).standard_normal(1500).astype(dtype)
+    buffer = io.BytesIO()
+    with RecordingWriter(buffer, block_encoding="json") as w:
+        w.write_vibration("acc", x, 5000.0, "acceleration", "g", start_time_ns=NS)
+    buffer.seek(0)
+    schemas = {(sc.name, sc.encoding, ch.message_encoding) for sc, ch, _ in make_reader(buffer).iter_messages()}
+    assert schemas == {(s.VIBRATION_BLOCK_JSON, "jsonschema", "json")}
+    reader = RecordingReader(io.BytesIO(buffer.getvalue()))
+    assert_array_equal(reader.read_channel("acc").astype(dtype), x)
+    assert [b.time_ns for b in reader.iter_blocks("acc")] == [NS, NS + NS // 10, NS + 2 * NS // 10]
+    with pytest.raises(InvalidInput, match="block_encoding must be protobuf or json"):
+        RecordingWriter(io.BytesIO(), block_encoding="cbor")
 
 
 def test_write_to_bytesio_and_to_a_stream_without_tell():
