@@ -39,7 +39,13 @@ split there, so the method keeps its fourth order (checked in ``tests/simcore/te
   (Lagrange) interpolation from nodes on the sample's side of the nearest stiffness step, the
   acceleration and δ from the equations of motion at the exact time. Its cost is independent of the
   record length. ``tests/simcore/test_dynamics.py`` shows it agrees with ``rk4`` to within 0.5 % of the
-  signal's peak-to-peak (measured: about 1e-4).
+  signal's peak-to-peak (measured: about 1e-4). With the sensor's low-pass (the default) it needs less:
+  where all pinion teeth are alike (healthy, or uniformly worn) the steady state repeats every mesh
+  period, so the settling time and two mesh periods are integrated and one mesh period is filtered and
+  sampled; where a few neighbouring teeth are faulty, that base state is integrated once and the true mesh
+  only over the faulty teeth's passage and until their response has died away (checked against the base
+  state with the periodicity criterion), the rest of the revolution being the base mesh period repeated.
+  Both cut a cracked gear's integration from about 20 000 to 6 000 steps and a healthy one's to 3 500.
 
 Sampled values are right limits: at an instant where the stiffness steps, a sample takes the value
 just after it.
@@ -305,8 +311,9 @@ def _rk4(y0, t0, h, nsub, nsamp, p, ktab, etab, dth, geo, tstate):
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
-def _rk4_dense_mesh(y0, h, nsteps, nper, k_exit, h_exit, p, ktab, etab, dth, geo, tstate):
-    """Fixed-step RK4 from t = 0 with h = Tm/nper; records the full state at every step, (nsteps + 1, 12).
+def _rk4_dense_mesh(y0, t_start, h, nsteps, nper, k_exit, h_exit, p, ktab, etab, dth, geo, tstate):
+    """Fixed-step RK4 from t_start (a whole number of mesh periods) with h = Tm/nper; records the full
+    state at every step, (nsteps + 1, 12).
 
     In exact-contact mode the stiffness steps are known in advance: entries fall on step boundaries (every
     nper steps), where a step starts a hair after its start and the previous one ends a hair before; the
@@ -324,7 +331,7 @@ def _rk4_dense_mesh(y0, h, nsteps, nper, k_exit, h_exit, p, ktab, etab, dth, geo
     rec[0] = y
     eps = 1e-9 * h
     for s in range(nsteps):
-        t = s * h
+        t = t_start + s * h
         q = s % nper
         a = t + eps if q == 0 else t
         b = t + h - eps if q == nper - 1 else t + h
@@ -591,15 +598,22 @@ def integrate(p: Lumped, mesh: MeshStiffness, sample_rate_hz: float, n_samples: 
         # every pinion tooth alike (healthy, or uniformly worn; the wheel is always healthy): the steady
         # state repeats every mesh period, so settle + two mesh periods give the whole revolution
         nsteps = int(math.ceil(t0 / h)) + 2 * nper + 3
-        rec = _rk4_dense_mesh(y0, h, nsteps, nper, k_exit, h_exit, pv, *args)
+        rec = _rk4_dense_mesh(y0, 0.0, h, nsteps, nper, k_exit, h_exit, pv, *args)
         if _is_periodic(rec, h, t_mesh):  # filter and sample one mesh period (its spectrum is the same)
             i_m = nsteps - 3 - nper
             st = rec[i_m : i_m + nper]
             return pack(_sample_filtered(p, st, h, t0 - i_m * h, sample_rate_hz, n_samples, antialias), h, True)
+    if antialias is not None and args[3][0] != 0.0:
+        # faults on a few neighbouring teeth: the healthy-like steady state everywhere else, and the faulty
+        # teeth's response integrated from it until it has died away
+        out = _local_fault_response(p, pv, args, y0, h, nper, k_exit, h_exit, t0, sample_rate_hz, n_samples,
+                                    antialias)
+        if out is not None:
+            return pack(out, h, True)
     # integrate at most settle + one revolution (at least one revolution when filtering)
     t_span = t0 + period if antialias is not None else min(t_last, t0 + period)
     nsteps = int(math.ceil(t_span / h)) + 3
-    rec = _rk4_dense_mesh(y0, h, nsteps, nper, k_exit, h_exit, pv, *args)
+    rec = _rk4_dense_mesh(y0, 0.0, h, nsteps, nper, k_exit, h_exit, pv, *args)
     need_period = antialias is not None or t_last > t0 + period
     if need_period and not _is_periodic(rec, h, period):
         # not settled into a one-revolution period (e.g. strong contact loss): integrate everything
@@ -614,6 +628,59 @@ def integrate(p: Lumped, mesh: MeshStiffness, sample_rate_hz: float, n_samples: 
     i_a = nsteps - 3 - n_r
     out = _sample_filtered(p, rec[i_a : i_a + n_r], h, t0 - i_a * h, sample_rate_hz, n_samples, antialias)
     return pack(out, h, True)
+
+
+#: Mesh periods the response to the faulty teeth is first given to die away before it is checked (doubled
+#: while the check fails, up to a whole revolution).
+LOCAL_DECAY_PERIODS = 4
+
+
+def _local_fault_response(p, pv, args, y0, h, nper, k_exit, h_exit, t0, sample_rate_hz, n_samples, antialias):
+    """Sensor channels for faults confined to a few neighbouring pinion teeth, or None to integrate the
+    whole revolution instead.
+
+    The other teeth share one curve (healthy, or uniformly worn). With all teeth on that curve the steady
+    state repeats every mesh period; it is integrated once (settle + two mesh periods). From that state, at
+    the instant the first faulty tooth enters contact, the true mesh is integrated over the faulty teeth's
+    passage and LOCAL_DECAY_PERIODS more mesh periods; the revolution's record is that segment followed by
+    the base mesh period repeated. The segment must end back on the base state, within PERIODICITY_RTOL of
+    its range (the criterion of the one-revolution periodicity check); the decay time is doubled until it
+    does, and None is returned if that needs a revolution or the base state is not periodic.
+    """
+    ktab, etab, dth, geo, tstate = args
+    z1 = int(p.z1)
+    base_row = int(np.bincount(tstate).argmax())
+    faulty = np.flatnonzero(tstate != base_row)
+    if faulty.size == 0:
+        return None
+    # the faulty teeth as a run in rotation order: start after the largest gap between them
+    order = np.sort(faulty)
+    gaps = np.diff(np.append(order, order[0] + z1))
+    first = int(order[(int(np.argmax(gaps)) + 1) % order.size])
+    span = z1 - int(gaps.max()) + 1  # mesh periods from the first faulty tooth's entry to the last one's
+    t_mesh = nper * h
+    base_args = (ktab, etab, dth, geo, np.full_like(tstate, base_row))
+    nb = int(math.ceil(t0 / h)) + 2 * nper + 3
+    rec_b = _rk4_dense_mesh(y0, 0.0, h, nb, nper, k_exit, h_exit, pv, *base_args)
+    if not _is_periodic(rec_b, h, t_mesh):
+        return None
+    i_m = ((nb - 3 - nper) // nper) * nper  # a mesh-period boundary with a whole period after it
+    base = rec_b[i_m : i_m + nper]  # base[q]: the state q steps after a pair enters contact
+    t_start = first * t_mesh  # the first faulty tooth enters contact
+    in_contact = int(math.ceil((geo[2] - geo[1]) / geo[3]))  # mesh periods a tooth stays in contact
+    cols = [0, 1, 3, 4]
+    decay = LOCAL_DECAY_PERIODS
+    while True:
+        n_per = span + in_contact + decay
+        if n_per >= z1:
+            return None
+        seg = _rk4_dense_mesh(base[0], t_start, h, n_per * nper, nper, k_exit, h_exit, pv, *args)
+        ref = np.ptp(seg[:, cols], axis=0)
+        if np.all(np.abs(seg[-1, cols] - base[0, cols]) <= PERIODICITY_RTOL * np.maximum(ref, 1e-15)):
+            break
+        decay *= 2
+    st = np.concatenate([seg[: n_per * nper], np.tile(base, (z1 - n_per, 1))])
+    return _sample_filtered(p, st, h, t0 - t_start, sample_rate_hz, n_samples, antialias)
 
 
 def _mesh_periodic(args) -> bool:

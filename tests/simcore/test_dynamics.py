@@ -181,13 +181,18 @@ def test_crack_sidebands_grow_with_crack(crack_spectra, channel):
     FaultState(cracks=(Crack(1.5e-3),), wear=Wear(1e7)),
     FaultState(),
     FaultState(wear=Wear(2e7)),
-], ids=["compound", "normal", "worn"])
+    FaultState(cracks=(Crack(2e-3, tooth=0), Crack(1e-3, tooth=54))),
+    FaultState(cracks=(Crack(2e-3, tooth=3), Crack(1e-3, tooth=30))),
+], ids=["compound", "normal", "worn", "cracks-wrapping", "cracks-apart"])
 def test_fast_integrator_matches_rk4(paper, faults):
-    """The fast integrator (periodic steady state from one revolution; for the normal and the uniformly
-    worn gear, whose teeth are all alike, from one mesh period) agrees with the RK4 reference over a 1 s
-    record to within 0.5 % of the signal's peak-to-peak, max abs difference (PHYSICS.md §6), for
-    displacement, acceleration and DTE. Measured: compound (1.5 mm crack + 1e7 cycles) 0.007 %, 0.16 %,
-    0.004 %; normal 0.007 %, 0.16 %, 0.003 %; worn 0.008 %, 0.14 %, 0.009 %."""
+    """The fast integrator agrees with the RK4 reference over a 1 s record to within 0.5 % of the signal's
+    peak-to-peak, max abs difference (PHYSICS.md §6), for displacement, acceleration and DTE. The fast path
+    builds the periodic steady state from one mesh period where all teeth are alike (normal, worn), and
+    otherwise from the faulty teeth's response integrated over their passage and its decay from that base
+    state (compound; two cracked teeth either side of tooth 0, whose run wraps around the revolution; two
+    far apart, a run of 28 teeth). Measured: compound (1.5 mm crack + 1e7 cycles) 0.007 %, 0.16 %, 0.004 %;
+    normal 0.007 %, 0.16 %, 0.003 %; worn 0.008 %, 0.14 %, 0.009 %; the crack pairs 0.007 %, 0.17 %,
+    0.003 %."""
     fast = simcore.simulate(_scenario(paper, faults=faults, duration_s=1.0, integrator="fast"))
     ref = simcore.simulate(_scenario(paper, faults=faults, duration_s=1.0, integrator="rk4"))
     for ch in ("displacement_y", "acceleration_y", "dte"):
