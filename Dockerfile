@@ -17,6 +17,8 @@ COPY service ./service
 RUN pip install . \
     && useradd --create-home --uid 1000 gearcm \
     && mkdir -p /data && chown gearcm:gearcm /data
+# Dask settings for the workers (`dask worker` reads /etc/dask): see service/datasets/dask_worker.yaml
+COPY service/datasets/dask_worker.yaml /etc/dask/gearcm.yaml
 
 USER gearcm
 # Settings come from GEARCM_* variables (service/settings.py, docs/service.md).

@@ -122,10 +122,10 @@ def main() -> None:
     ap.add_argument("--out", default=None, help="scratch folder (default: a temporary one, removed)")
     a = ap.parse_args()
 
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     from service.datasets import DaskExecutor, DatasetSpec, LocalExecutor, generate, iter_shard
-    from service.datasets.executor import warm_up
+    from service.datasets.executor import local_cluster, warm_up
     from service.recording import RecordingReader
 
     spec = DatasetSpec.from_dict(
@@ -153,14 +153,7 @@ def main() -> None:
     list(pool.map_unordered(abs, range(2 * a.workers)))
     pool_start = time.perf_counter() - t0
     t0 = time.perf_counter()
-    cluster = LocalCluster(
-        n_workers=a.workers,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        silence_logs=40,
-    )
+    cluster = local_cluster(a.workers)  # with service/datasets/dask_worker.yaml applied
     client = Client(cluster, set_as_default=False)
     client.run(warm_up)
     dask_start = time.perf_counter() - t0

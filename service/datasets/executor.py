@@ -13,20 +13,40 @@ the worker writes the shard's files itself, so only small summaries travel back.
 - :class:`DaskExecutor`: a ``dask.distributed.Client`` connected to a running scheduler; the workers must see
   the same output folder (a shared file system) and run the same software.
 - :class:`InlineExecutor`: runs everything in the calling process, one item after another (debugging, tests).
+
+Dask workers should run with the settings of ``dask_worker.yaml`` (next to this module; the Docker image
+installs it for ``dask worker``, :func:`local_cluster` applies it): without them a Dask worker spends about
+20 % more CPU per signal than a pool process (the file says why).
 """
 
 from __future__ import annotations
 
 import abc
+import copy
+import functools
 import multiprocessing
 import os
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
 from typing import Any
 
 from service.exceptions import InvalidInput
 
-__all__ = ["Executor", "InlineExecutor", "LocalExecutor", "DaskExecutor", "make_executor", "warm_up"]
+__all__ = [
+    "Executor",
+    "InlineExecutor",
+    "LocalExecutor",
+    "DaskExecutor",
+    "make_executor",
+    "warm_up",
+    "DASK_WORKER_CONFIG",
+    "dask_worker_config",
+    "local_cluster",
+]
+
+#: Dask configuration for the workers of dataset jobs (see the module docstring).
+DASK_WORKER_CONFIG = Path(__file__).with_name("dask_worker.yaml")
 
 
 def warm_up() -> None:
@@ -217,3 +237,31 @@ def make_executor(scheduler: str | None = None, workers: int | None = None) -> E
     if workers == 0:
         return InlineExecutor()
     return LocalExecutor(workers)
+
+
+@functools.cache
+def dask_worker_config() -> dict[str, Any]:
+    """The settings of :data:`DASK_WORKER_CONFIG` as a nested dict (for ``dask.config.set``)."""
+    import yaml
+
+    return yaml.safe_load(DASK_WORKER_CONFIG.read_text(encoding="utf-8"))
+
+
+def local_cluster(n_workers: int, **kwargs):
+    """A ``distributed.LocalCluster`` of ``n_workers`` single-threaded worker processes on 127.0.0.1, with
+    :func:`dask_worker_config` applied (the workers inherit it). Keyword arguments go to LocalCluster."""
+    import dask
+    from distributed import LocalCluster
+
+    options = {
+        "n_workers": n_workers,
+        "threads_per_worker": 1,
+        "processes": True,
+        "host": "127.0.0.1",
+        "dashboard_address": None,
+        "silence_logs": 40,
+        **kwargs,
+    }
+    config = dask.config.update(copy.deepcopy(dask.config.config), dask_worker_config(), priority="new")
+    with dask.config.set(config):
+        return LocalCluster(**options)

@@ -97,3 +97,15 @@ def test_dockerfile_runs_gearcm_serve():
     cmd = re.search(r"^CMD\s+(\[.*\])", text, re.M)
     assert cmd and yaml.safe_load(cmd.group(1))[:2] == ["gearcm", "serve"]
     assert "GEARCM_HOST=0.0.0.0" in text and "VOLUME" in text
+
+
+def test_image_gives_dask_workers_their_config():
+    """The image installs service/datasets/dask_worker.yaml where `dask worker` looks for configuration
+    (/etc/dask), and that file is what dask reads: profiler off, the nanny's MALLOC_TRIM_THRESHOLD_ unset."""
+    import dask.config
+
+    text = (ROOT / "Dockerfile").read_text()
+    assert re.search(r"^COPY\s+service/datasets/dask_worker\.yaml\s+/etc/dask/\S+\.yaml\s*$", text, re.M)
+    loaded = dask.config.collect(paths=[str(ROOT / "service" / "datasets")], env={})
+    assert loaded["distributed"]["worker"]["profile"]["enabled"] is False
+    assert loaded["distributed"]["nanny"]["pre-spawn-environ"] == {"MALLOC_TRIM_THRESHOLD_": None}

@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import pytest
 
 from service.datasets import DaskExecutor, DatasetSpec, LocalExecutor, generate
+from service.datasets.executor import local_cluster
 
 distributed = pytest.importorskip("distributed")
 
@@ -40,15 +42,23 @@ def _digests(folder: Path) -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def cluster():
-    with distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        silence_logs=40,
-    ) as c:
+    with local_cluster(2) as c:  # a real LocalCluster on loopback, with dask_worker.yaml applied
         yield c
+
+
+def test_workers_run_with_the_worker_config(cluster):
+    """The cluster's workers run with service/datasets/dask_worker.yaml: no statistical profiler and no
+    MALLOC_TRIM_THRESHOLD_ from the nanny (the file gives the measurements); this process keeps Dask's
+    defaults."""
+    import dask
+
+    with distributed.Client(cluster, set_as_default=False) as client:
+        seen = client.run(
+            lambda: (os.environ.get("MALLOC_TRIM_THRESHOLD_"), dask.config.get("distributed.worker.profile.enabled"))
+        )
+    assert set(seen.values()) == {(None, False)}
+    assert dask.config.get("distributed.nanny.pre-spawn-environ")["MALLOC_TRIM_THRESHOLD_"] == 65536
+    assert dask.config.get("distributed.worker.profile.enabled") is True
 
 
 def test_dask_output_identical_to_local_pool(cluster, tmp_path):
