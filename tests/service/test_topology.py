@@ -16,6 +16,7 @@ from pathlib import Path
 import httpx
 import pytest
 
+from service.datasets.executor import DASK_WORKER_CONFIG
 from tests.service.conftest import free_port
 
 
@@ -46,7 +47,8 @@ def test_dataset_job_on_a_dask_cluster(make_server, tmp_path):
     """The compose topology as processes: a dataset job submitted to the API runs on the Dask worker, and
     /health reports the scheduler reachable with its one worker thread, then degraded once it stops."""
     port = free_port()
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    # DASK_CONFIG: the worker settings the image installs in /etc/dask (service/datasets/dask_worker.yaml)
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "DASK_CONFIG": str(DASK_WORKER_CONFIG)}
     logs = open(tmp_path / "dask.log", "ab")
     procs = []
     try:
