@@ -44,6 +44,8 @@ _FILE_NAME = "gearcm/v2/vibration_block.proto"
 # wire types
 _VARINT, _I64, _LEN, _I32 = 0, 1, 2, 5
 _F64 = struct.Struct("<d")
+_MASK64 = (1 << 64) - 1
+_MAX_FIELD = (1 << 29) - 1
 
 
 class WireError(ValueError):
@@ -84,6 +86,9 @@ def _camel(name: str) -> str:
 
 
 def _varint(value: int) -> bytes:
+    """Base-128 varint; a negative value as its 64-bit two's complement (10 bytes), as int64 fields are."""
+    if value < 0:
+        value &= _MASK64
     out = bytearray()
     while True:
         byte = value & 0x7F
@@ -118,17 +123,22 @@ def encode_block_header(channel: str, quantity: str, unit: str, sample_rate_hz: 
 def encode_block(header: bytes, time_ns: int, samples: np.ndarray) -> bytes:
     """One message: the timestamp, the channel's header and the samples packed as field 6 (float32) or 7
     (float64), chosen by the dtype of ``samples`` (which must be float32 or float64)."""
-    sec, nsec = divmod(int(time_ns), 1_000_000_000)
+    sec, nsec = divmod(int(time_ns), 1_000_000_000)  # nsec in [0, 1e9) also before the epoch, as protobuf
     stamp = (_tag(1, _VARINT) + _varint(sec) if sec else b"") + (_tag(2, _VARINT) + _varint(nsec) if nsec else b"")
-    if samples.dtype == np.float32:
+    if samples.dtype.kind == "f" and samples.dtype.itemsize == 4:
         number, data = 6, samples.astype("<f4", copy=False).tobytes()
-    elif samples.dtype == np.float64:
+    elif samples.dtype.kind == "f" and samples.dtype.itemsize == 8:
         number, data = 7, samples.astype("<f8", copy=False).tobytes()
     else:
         raise TypeError(f"samples must be float32 or float64, got {samples.dtype}")
-    return b"".join(
-        (_tag(1, _LEN), _varint(len(stamp)), stamp, header, _tag(number, _LEN), _varint(len(data)), data)
-    )
+    field = _tag(number, _LEN) + _varint(len(data)) + data if data else b""  # proto3 leaves empty fields out
+    return b"".join((_tag(1, _LEN), _varint(len(stamp)), stamp, header, field))
+
+
+def _signed(value: int, bits: int) -> int:
+    """An int64/int32 field's value from its varint (negative values are 64-bit two's complement)."""
+    value &= (1 << bits) - 1
+    return value - (1 << bits) if value >> (bits - 1) else value
 
 
 def _read_varint(data: bytes | memoryview, pos: int) -> tuple[int, int]:
@@ -153,8 +163,8 @@ def _fields(data: bytes | memoryview):
     while pos < end:
         key, pos = _read_varint(view, pos)
         number, wire_type = key >> 3, key & 7
-        if number == 0:
-            raise WireError("field number 0")
+        if number == 0 or number > _MAX_FIELD:
+            raise WireError(f"field number {number} out of range")
         if wire_type == _VARINT:
             value, pos = _read_varint(view, pos)
         elif wire_type == _I64:
@@ -186,16 +196,16 @@ def decode_block(data: bytes | memoryview) -> dict:
     float64 array). Unknown fields are skipped, as protobuf readers do. Raises WireError."""
     out = {"time_ns": 0, "channel": "", "quantity": "", "unit": "", "sample_rate_hz": 0.0}
     parts: list[np.ndarray] = []
+    sec = nsec = 0
     for number, wire_type, value in _fields(data):
-        if number == 1:
+        if number == 1:  # a repeated message field merges into one, as protobuf parsers do
             if wire_type != _LEN:
                 raise WireError("timestamp is not a message")
-            sec = nsec = 0
             for n, w, v in _fields(value):
                 if w == _VARINT and n == 1:
-                    sec = v
+                    sec = _signed(v, 64)  # int64 seconds
                 elif w == _VARINT and n == 2:
-                    nsec = v
+                    nsec = _signed(v, 32)  # int32 nanos
             out["time_ns"] = sec * 1_000_000_000 + nsec
         elif number in (2, 3, 4):
             if wire_type != _LEN:

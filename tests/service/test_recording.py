@@ -764,3 +764,36 @@ def test_damaged_protobuf_block_is_a_corrupt_recording():
         reader = RecordingReader(io.BytesIO(buffer.getvalue()))
         with pytest.raises(CorruptRecording, match="/vibration/acc"):
             reader.read_channel("acc")
+
+
+def test_protobuf_codec_edge_cases_agree_with_the_protobuf_package():
+    """The hand-written codec and the protobuf package agree where the wire format has corners: timestamps
+    before the epoch (int64 seconds as 10-byte two's complement, int32 nanos), a timestamp split over two
+    field occurrences (merged, as parsers do), an empty sample array (left out, as proto3 encoders do),
+    big-endian input samples, and non-ASCII channel names; a field number beyond 2**29 - 1 is refused."""
+    from service.recording import protobuf
+
+    cls = protobuf_class(protobuf.descriptor_set(), protobuf.MESSAGE_NAME)
+    header = protobuf.encode_block_header("Kanal-ü", "acceleration", "m/s^2", 25600.0)
+    for time_ns in (-1, -(10**9) - 5, 0, 7, 3 * NS, 2**62):
+        for samples in (np.arange(4, dtype=">f4"), np.arange(3, dtype=np.float64), np.zeros(0, np.float32)):
+            ours = protobuf.encode_block(header, time_ns, samples)
+            ref = cls(channel="Kanal-ü", quantity="acceleration", unit="m/s^2", sample_rate_hz=25600.0)
+            ref.timestamp.seconds, ref.timestamp.nanos = divmod(time_ns, NS)
+            (ref.samples if samples.dtype.itemsize == 4 else ref.samples_f64).extend(samples.tolist())
+            assert ours == ref.SerializeToString(), (time_ns, samples.dtype)
+            back = protobuf.decode_block(ours)
+            assert back["time_ns"] == time_ns and back["channel"] == "Kanal-ü"
+            assert_array_equal(back["samples"], samples.astype(np.float64))
+    varint = protobuf._varint
+
+    def message(*fields: bytes) -> bytes:
+        return b"".join(varint(1 << 3 | 2) + varint(len(f)) + f for f in fields)
+
+    split = message(varint(1 << 3) + varint(3), varint(2 << 3) + varint(9))  # seconds, then nanos
+    truncated_nanos = message(varint(2 << 3) + varint(2**33 + 7))  # int32: the high bits are dropped
+    for raw in (split, truncated_nanos):
+        ref = cls.FromString(raw)
+        assert protobuf.decode_block(raw)["time_ns"] == ref.timestamp.seconds * NS + ref.timestamp.nanos
+    with pytest.raises(protobuf.WireError, match="out of range"):
+        protobuf.decode_block(varint((1 << 29) << 3) + varint(1))
