@@ -33,8 +33,9 @@ split there, so the method keeps its fourth order (checked in ``tests/simcore/te
 * ``fast`` (periodic steady state): with faults on the pinion only and a constant nominal speed, the
   excitation is periodic over one pinion revolution Tr, and all modes but the rigid rotation (which
   stays at rest) are damped, so after the start transient the response is Tr-periodic. ``fast``
-  integrates the settling time plus one revolution at ω_n h ≤ 0.3 (a whole number of steps per mesh
-  period), checks that the last revolution repeats (else it integrates the whole record), keeps the
+  integrates the settling time plus one revolution at ω_n h ≤ 0.3 and h ≤ 0.15/fs (a whole number of
+  steps per mesh period), checks that the state already repeats at the first sample (else the record
+  starts inside the start transient, and it integrates the whole record as ``rk4`` does), keeps the
   dense state, and evaluates every later sample from it by periodicity: the state by 4-point cubic
   (Lagrange) interpolation from nodes on the sample's side of the nearest stiffness step, the
   acceleration and δ from the equations of motion at the exact time. Its cost is independent of the
@@ -501,11 +502,15 @@ def mesh_arguments(mesh: MeshStiffness):
 PERIODICITY_RTOL = 1e-3
 
 
-def _is_periodic(rec: np.ndarray, h: float, period: float) -> bool:
-    """Whether a dense record has settled into a one-revolution period: the translational states one
-    period apart (at its last full step and one period before) differ by less than PERIODICITY_RTOL of
-    their range over that revolution."""
+def _is_periodic(rec: np.ndarray, h: float, period: float, t_ref: float | None = None) -> bool:
+    """Whether a dense record has settled into a period: the translational states one period apart (at
+    its last full step and one period before, or at t_ref + period and t_ref) differ by less than
+    PERIODICITY_RTOL of their range over that period."""
     n = rec.shape[0] - 3
+    if t_ref is not None:  # compare t_ref + period with t_ref
+        n = int(round((t_ref + period) / h))
+        if n > rec.shape[0] - 1:
+            return False
     u = n - period / h
     if u < 0:
         return False
@@ -520,6 +525,13 @@ def _is_periodic(rec: np.ndarray, h: float, period: float) -> bool:
 
 ANTIALIAS_PAD_S = 0.03
 FAST_WN_H = 0.3  # ω_n·h of the fast path
+#: ...and h·fs at most this: the sensor passes content up to 0.5·fs, which RK4 must resolve too (at 50 kHz
+#: with ω_n·h = 0.3 alone the acceleration was 0.9 % of peak-to-peak off the reference; 0.14 at 20 kHz)
+FAST_H_FS = 0.15
+#: ω_n·h of the reference integrator, which the fast path also falls back to (a record that starts inside
+#: the start transient, contact loss): a free transient accumulates RK4's phase error, which a forced
+#: periodic response does not (at ω_n·h = 0.1 a record starting at rest was 0.5 % off the reference)
+RK4_WN_H = 0.05
 
 
 def _integrate_full(p, y0, args, sample_rate_hz, n_settle, n_samples, nsub, antialias):
@@ -575,7 +587,7 @@ def integrate(p: Lumped, mesh: MeshStiffness, sample_rate_hz: float, n_samples: 
                 "periodic": periodic}
 
     if integrator == "rk4":
-        nsub = max(1, int(math.ceil(wn / (0.05 * sample_rate_hz))))
+        nsub = max(1, int(math.ceil(wn / (RK4_WN_H * sample_rate_hz))))
         ch, h = _integrate_full(p, y0, args, sample_rate_hz, n_settle, n_samples, nsub, antialias)
         return pack(ch, h, False)
     if integrator != "fast":
@@ -585,7 +597,7 @@ def integrate(p: Lumped, mesh: MeshStiffness, sample_rate_hz: float, n_samples: 
     # a whole number of steps per mesh period: the RK4 error at the stiffness steps is then the same in
     # every mesh period and adds no spurious shaft-order lines (fm ± k·fr) to a healthy gear
     t_mesh = 2 * math.pi / (p.omega1 * p.z1)
-    nper = int(math.ceil(t_mesh * wn / FAST_WN_H))
+    nper = int(math.ceil(max(t_mesh * wn / FAST_WN_H, t_mesh * sample_rate_hz / FAST_H_FS)))
     h = t_mesh / nper
     n_r = nper * p.z1  # steps per revolution
     k_exit, h_exit = -1, 0.0
@@ -599,7 +611,8 @@ def integrate(p: Lumped, mesh: MeshStiffness, sample_rate_hz: float, n_samples: 
         # state repeats every mesh period, so settle + two mesh periods give the whole revolution
         nsteps = int(math.ceil(t0 / h)) + 2 * nper + 3
         rec = _rk4_dense_mesh(y0, 0.0, h, nsteps, nper, k_exit, h_exit, pv, *args)
-        if _is_periodic(rec, h, t_mesh):  # filter and sample one mesh period (its spectrum is the same)
+        # settled at the first sample already, and still at the end: filter and sample one mesh period
+        if _is_periodic(rec, h, t_mesh, t_ref=t0) and _is_periodic(rec, h, t_mesh):
             i_m = nsteps - 3 - nper
             st = rec[i_m : i_m + nper]
             return pack(_sample_filtered(p, st, h, t0 - i_m * h, sample_rate_hz, n_samples, antialias), h, True)
@@ -616,8 +629,9 @@ def integrate(p: Lumped, mesh: MeshStiffness, sample_rate_hz: float, n_samples: 
     rec = _rk4_dense_mesh(y0, 0.0, h, nsteps, nper, k_exit, h_exit, pv, *args)
     need_period = antialias is not None or t_last > t0 + period
     if need_period and not _is_periodic(rec, h, period):
-        # not settled into a one-revolution period (e.g. strong contact loss): integrate everything
-        nsub = max(1, int(math.ceil(wn / (0.3 * sample_rate_hz))))
+        # not settled into a one-revolution period at the first sample (a short settling time, strong
+        # contact loss): integrate everything, as the reference does
+        nsub = max(1, int(math.ceil(wn / (RK4_WN_H * sample_rate_hz))))
         ch, hs = _integrate_full(p, y0, args, sample_rate_hz, n_settle, n_samples, nsub, antialias)
         return pack(ch, hs, False)
     out = np.empty((3, n_samples))
@@ -643,9 +657,10 @@ def _local_fault_response(p, pv, args, y0, h, nper, k_exit, h_exit, t0, sample_r
     state repeats every mesh period; it is integrated once (settle + two mesh periods). From that state, at
     the instant the first faulty tooth enters contact, the true mesh is integrated over the faulty teeth's
     passage and LOCAL_DECAY_PERIODS more mesh periods; the revolution's record is that segment followed by
-    the base mesh period repeated. The segment must end back on the base state, within PERIODICITY_RTOL of
-    its range (the criterion of the one-revolution periodicity check); the decay time is doubled until it
-    does, and None is returned if that needs a revolution or the base state is not periodic.
+    the base mesh period repeated. The segment must end back on the base state (translations and their
+    velocities), within PERIODICITY_RTOL of their range over the segment (the criterion of the periodicity
+    check); the decay time is doubled until it does. None is returned if that needs a revolution, or if the
+    base state is not periodic from the first sample on.
     """
     ktab, etab, dth, geo, tstate = args
     z1 = int(p.z1)
@@ -662,13 +677,14 @@ def _local_fault_response(p, pv, args, y0, h, nper, k_exit, h_exit, t0, sample_r
     base_args = (ktab, etab, dth, geo, np.full_like(tstate, base_row))
     nb = int(math.ceil(t0 / h)) + 2 * nper + 3
     rec_b = _rk4_dense_mesh(y0, 0.0, h, nb, nper, k_exit, h_exit, pv, *base_args)
-    if not _is_periodic(rec_b, h, t_mesh):
+    # the base must have settled by the first sample (else the record starts inside the start transient)
+    if not (_is_periodic(rec_b, h, t_mesh, t_ref=t0) and _is_periodic(rec_b, h, t_mesh)):
         return None
     i_m = ((nb - 3 - nper) // nper) * nper  # a mesh-period boundary with a whole period after it
     base = rec_b[i_m : i_m + nper]  # base[q]: the state q steps after a pair enters contact
     t_start = first * t_mesh  # the first faulty tooth enters contact
     in_contact = int(math.ceil((geo[2] - geo[1]) / geo[3]))  # mesh periods a tooth stays in contact
-    cols = [0, 1, 3, 4]
+    cols = [0, 1, 3, 4, 6, 7, 9, 10]  # translations and their velocities
     decay = LOCAL_DECAY_PERIODS
     while True:
         n_per = span + in_contact + decay

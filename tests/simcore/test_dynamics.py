@@ -200,6 +200,37 @@ def test_fast_integrator_matches_rk4(paper, faults):
         assert err < 5e-3, (ch, err)
 
 
+@pytest.mark.parametrize("faults", [FaultState(), FaultState(cracks=(Crack(2e-3, tooth=54),))], ids=["normal", "crack"])
+def test_fast_integrator_matches_rk4_at_50_khz(paper, faults):
+    """At fs = 50 kHz the sensor passes content up to 25 kHz, which the fast path's step must resolve too
+    (h <= 0.15/fs besides omega_n h <= 0.3): within 0.5 % of peak-to-peak of the RK4 reference as at 20 kHz.
+    Measured 0.17 % (acceleration); with the omega_n h bound alone it was 0.9 %."""
+    def sc(integrator):
+        s = _scenario(paper, faults=faults, duration_s=0.5, integrator=integrator)
+        return dataclasses.replace(s, sensor=dataclasses.replace(s.sensor, sample_rate_hz=50000.0))
+
+    fast, ref = simcore.simulate(sc("fast")), simcore.simulate(sc("rk4"))
+    for ch in ("displacement_y", "acceleration_y", "dte"):
+        assert np.max(np.abs(fast[ch] - ref[ch])) / np.ptp(ref[ch]) < 5e-3, ch
+
+
+@pytest.mark.parametrize("settle_s", [0.0, 5e-4])
+def test_record_starting_in_the_start_transient_is_integrated_whole(paper, settle_s):
+    """With no or almost no settling time the record starts inside the start transient (the integration
+    starts at rest in static equilibrium), which is not periodic: the fast path must notice it at the
+    first sample and integrate the whole record, as the reference does, instead of returning the steady
+    state (which was 49-55 % of peak-to-peak off at settle_s = 0)."""
+    faults = FaultState(cracks=(Crack(1.5e-3),), wear=Wear(1e7))
+
+    def sc(integrator):
+        s = _scenario(paper, faults=faults, duration_s=0.3, integrator=integrator)
+        return dataclasses.replace(s, sensor=dataclasses.replace(s.sensor, settle_s=settle_s))
+
+    fast, ref = simcore.simulate(sc("fast")), simcore.simulate(sc("rk4"))
+    for ch in ("displacement_y", "acceleration_y", "dte"):
+        assert np.max(np.abs(fast[ch] - ref[ch])) / np.ptp(ref[ch]) < 5e-3, ch
+
+
 def test_crack_response_starts_at_tacho_edge(paper):
     """Phase of the fault: the cracked tooth 0 enters the mesh at θ = 0, where the tachometer rises. The
     difference between the cracked and healthy DTE (quasi-static: stiffness drop → larger δ) appears at each
