@@ -18,9 +18,9 @@ install: $(BIN)/gearcm
 serve: install
 	$(BIN)/gearcm serve
 
-tests/node/node_modules/@mcap/core: tests/node/package.json
+tests/node/node_modules/@mcap/core: tests/node/package.json tests/node/package-lock.json
 	@if command -v npm >/dev/null 2>&1; then \
-	  cd tests/node && npm install --no-audit --no-fund --no-package-lock --silent; \
+	  cd tests/node && npm ci --no-audit --no-fund --silent; \
 	else echo "npm not found: the independent @mcap/core cross-checks will be skipped"; fi
 
 test: install tests/node/node_modules/@mcap/core

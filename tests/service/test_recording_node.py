@@ -1,8 +1,9 @@
 """Independent reader check: files written by gearcm read without errors in the TypeScript @mcap/core readers
 (the ones Foxglove uses), with the schemas, channels, message counts and time order the Python side wrote.
 
-Needs node and npm; ``npm install`` runs once in tests/node if node_modules is missing (the npm registry must
-be reachable then). Without node or npm the tests are skipped with the reason.
+Needs node and npm; ``npm ci`` (the versions pinned in package-lock.json) runs once in tests/node if
+node_modules is missing (the npm registry must be reachable then). Without node or npm the tests are
+skipped with the reason.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ def node_checker() -> Path:
         pytest.skip("node/npm not installed: the independent @mcap/core check needs them")
     modules = NODE_DIR / "node_modules"
     if not all((modules / name).is_dir() for name in ("@mcap/core", "@mcap/support", "protobufjs")):
-        command = [npm, "install", "--no-audit", "--no-fund", "--no-package-lock"]
+        command = [npm, "ci", "--no-audit", "--no-fund"]  # the versions of package-lock.json
         done = subprocess.run(command, cwd=NODE_DIR, capture_output=True, text=True, timeout=600)
         if done.returncode != 0:
             pytest.skip(f"npm install failed in {NODE_DIR}: {done.stderr[-2000:]}")
