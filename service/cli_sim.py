@@ -60,7 +60,7 @@ def _simulate(a: argparse.Namespace) -> int:
     else:
         from .recording import write_signal
 
-        write_signal(out, sig)
+        write_signal(out, sig, block_encoding=a.block_encoding)
     y = sig["displacement_y"]
     print(f"wrote {out}: state={sig.labels['state']}, {sig.n_samples} samples at {sig.sample_rate_hz:g} Hz, "
           f"y displacement RMS {np.sqrt(np.mean(y**2)) * 1e6:.3f} µm, peak-to-peak {np.ptp(y) * 1e6:.3f} µm")
@@ -92,6 +92,9 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="noise seed")
     p.add_argument("--integrator", choices=("fast", "rk4"), default="fast")
     p.add_argument("--out", default="signal.mcap", help="output file: .mcap (default), .npz or .csv")
+    p.add_argument("--block-encoding", choices=("protobuf", "json"), default="protobuf",
+                   help="MCAP vibration blocks as gearcm.v2.VibrationBlock (protobuf, default) or the JSON "
+                   "gearcm.VibrationBlock.v1 for tools that read only JSON")
     p.set_defaults(func=_simulate)
     t = sub.add_parser("tvms", help="mesh stiffness over one pinion revolution (CSV or NPZ)")
     add_scenario_args(t)

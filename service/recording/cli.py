@@ -14,7 +14,7 @@ def _import(a: argparse.Namespace) -> int:
     channels = [c.strip() for c in a.channels.split(",")] if a.channels else None
     info = import_csv(src, out, sample_rate_hz=a.sample_rate_hz, channels=channels, quantity=a.quantity,
                       unit=a.unit, label=a.label, speed_rpm=a.speed_rpm, torque_nm=a.torque_nm,
-                      delimiter=a.delimiter)
+                      delimiter=a.delimiter, block_encoding=a.block_encoding)
     names = ", ".join(info["channels"])
     print(f"wrote {out}: {len(info['channels'])} channels ({names}), {info['n_samples']} samples each, "
           f"{info['duration_s']:.3f} s at {a.sample_rate_hz:g} Hz, quantity {a.quantity} in {a.unit}")
@@ -34,4 +34,7 @@ def register(sub) -> None:
     p.add_argument("--speed-rpm", type=float, help="pinion speed (r/min), if known")
     p.add_argument("--torque-nm", type=float, help="pinion torque (N·m), if known")
     p.add_argument("--delimiter", default=",", help="column delimiter (default: ,)")
+    p.add_argument("--block-encoding", choices=("protobuf", "json"), default="protobuf",
+                   help="vibration blocks as gearcm.v2.VibrationBlock (protobuf, default) or the JSON "
+                   "gearcm.VibrationBlock.v1 for tools that read only JSON")
     p.set_defaults(func=_import)

@@ -105,6 +105,7 @@ def import_csv(
     start_time_ns: int = 0,
     delimiter: str = ",",
     chunk_size: int = DEFAULT_CHUNK_SIZE,
+    block_encoding: str = "protobuf",
 ) -> dict:
     """Convert a CSV with one column per channel into a gearcm MCAP recording.
 
@@ -179,7 +180,7 @@ def import_csv(
         if not has_header:
             lines = itertools.chain([(1, first)], lines)
         n_rows = 0
-        with RecordingWriter(out_path, chunk_size=chunk_size) as writer:
+        with RecordingWriter(out_path, chunk_size=chunk_size, block_encoding=block_encoding) as writer:
             writer.write_metadata(s.METADATA_LABELS, labels)
             writer.write_metadata(
                 s.METADATA_PARAMS,

@@ -552,13 +552,14 @@ def write_signal(
     block_s: float = 0.1,
     chunk_size: int = DEFAULT_CHUNK_SIZE,
     sample_precision: str = "float64",
+    block_encoding: str = "protobuf",
 ) -> None:
     """Write a :class:`simcore.signal.Signal` as a gearcm recording.
 
     All channels are written as vibration blocks interleaved by time; the operating state (from
     ``signal.labels["speed_rpm"]`` and ``["torque_nm"]``, if both are present) once per block; labels and
     parameters as the ``gearcm.labels`` and ``gearcm.params`` metadata records; ``extra_metadata`` maps
-    further record names to dicts. ``chunk_size`` and ``sample_precision`` are as for
+    further record names to dicts. ``chunk_size``, ``sample_precision`` and ``block_encoding`` are as for
     :class:`RecordingWriter`.
     """
     rate = float(signal.sample_rate_hz)
@@ -566,7 +567,9 @@ def write_signal(
     segment = 10 * n_block  # samples held encoded at once: ten blocks of every channel
     labels = dict(signal.labels)
     speed, torque = labels.get("speed_rpm"), labels.get("torque_nm")
-    with RecordingWriter(path_or_stream, chunk_size=chunk_size, sample_precision=sample_precision) as writer:
+    with RecordingWriter(
+        path_or_stream, chunk_size=chunk_size, sample_precision=sample_precision, block_encoding=block_encoding
+    ) as writer:
         writer.write_metadata(s.METADATA_LABELS, labels)
         writer.write_metadata(s.METADATA_PARAMS, dict(signal.params))
         for name, data in (extra_metadata or {}).items():

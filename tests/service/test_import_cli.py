@@ -3,6 +3,7 @@
 import gzip
 
 import numpy as np
+import pytest
 
 from service.cli import main
 from service.recording import RecordingReader
@@ -25,6 +26,26 @@ def test_import_cli_round_trip(tmp_path, capsys):
         assert info["a1"].sample_rate_hz == 5000 and info["a1"].unit == "g"
         np.testing.assert_array_equal(r.read_channel("a2"), x[:, 1])
         assert r.metadata()["gearcm.labels"]["state"] == "healthy"
+
+
+@pytest.mark.parametrize(
+    "encoding,schema", [("protobuf", "gearcm.v2.VibrationBlock"), ("json", "gearcm.VibrationBlock.v1")]
+)
+def test_cli_block_encoding(tmp_path, capsys, encoding, schema):
+    """`gearcm import` and `gearcm simulate` write protobuf blocks by default and the JSON first version
+    with --block-encoding json (for tools that read only JSON); both read back the same samples."""
+    x = np.random.default_rng(1).normal(size=(300, 1))
+    src = tmp_path / "rec.csv"
+    np.savetxt(src, x, delimiter=",", fmt="%.17g", header="acc", comments="")
+    out = tmp_path / "rec.mcap"
+    assert main(["import", str(src), "--out", str(out), "--sample-rate-hz", "1000", "--block-encoding", encoding]) == 0
+    sim = tmp_path / "sim.mcap"
+    assert main(["simulate", "--duration-s", "0.2", "--out", str(sim), "--block-encoding", encoding]) == 0
+    for path in (out, sim):
+        with RecordingReader(path) as r:
+            assert {n for n in r.topics().values() if "Vibration" in (n or "")} == {schema}
+    with RecordingReader(out) as r:
+        np.testing.assert_array_equal(r.read_channel("acc"), x[:, 0])
 
 
 def test_import_cli_bad_cell_is_one_line(tmp_path, capsys):
