@@ -608,14 +608,10 @@ def integrate(p: Lumped, mesh: MeshStiffness, sample_rate_hz: float, n_samples: 
         h_exit = t_exit - k_exit * h
     if antialias is not None and _mesh_periodic(args):
         # every pinion tooth alike (healthy, or uniformly worn; the wheel is always healthy): the steady
-        # state repeats every mesh period, so settle + two mesh periods give the whole revolution
-        nsteps = int(math.ceil(t0 / h)) + 2 * nper + 3
-        rec = _rk4_dense_mesh(y0, 0.0, h, nsteps, nper, k_exit, h_exit, pv, *args)
-        # settled at the first sample already, and still at the end: filter and sample one mesh period
-        if _is_periodic(rec, h, t_mesh, t_ref=t0) and _is_periodic(rec, h, t_mesh):
-            i_m = nsteps - 3 - nper
-            st = rec[i_m : i_m + nper]
-            return pack(_sample_filtered(p, st, h, t0 - i_m * h, sample_rate_hz, n_samples, antialias), h, True)
+        # state repeats every mesh period; filter and sample one mesh period (its spectrum is the same)
+        base = _base_mesh_period(pv, args, y0, h, nper, k_exit, h_exit, t0)
+        if base is not None:
+            return pack(_sample_filtered(p, base, h, t0, sample_rate_hz, n_samples, antialias), h, True)
     if antialias is not None and args[3][0] != 0.0:
         # faults on a few neighbouring teeth: the healthy-like steady state everywhere else, and the faulty
         # teeth's response integrated from it until it has died away
@@ -675,13 +671,9 @@ def _local_fault_response(p, pv, args, y0, h, nper, k_exit, h_exit, t0, sample_r
     span = z1 - int(gaps.max()) + 1  # mesh periods from the first faulty tooth's entry to the last one's
     t_mesh = nper * h
     base_args = (ktab, etab, dth, geo, np.full_like(tstate, base_row))
-    nb = int(math.ceil(t0 / h)) + 2 * nper + 3
-    rec_b = _rk4_dense_mesh(y0, 0.0, h, nb, nper, k_exit, h_exit, pv, *base_args)
-    # the base must have settled by the first sample (else the record starts inside the start transient)
-    if not (_is_periodic(rec_b, h, t_mesh, t_ref=t0) and _is_periodic(rec_b, h, t_mesh)):
+    base = _base_mesh_period(pv, base_args, y0, h, nper, k_exit, h_exit, t0)
+    if base is None:
         return None
-    i_m = ((nb - 3 - nper) // nper) * nper  # a mesh-period boundary with a whole period after it
-    base = rec_b[i_m : i_m + nper]  # base[q]: the state q steps after a pair enters contact
     t_start = first * t_mesh  # the first faulty tooth enters contact
     in_contact = int(math.ceil((geo[2] - geo[1]) / geo[3]))  # mesh periods a tooth stays in contact
     cols = [0, 1, 3, 4, 6, 7, 9, 10]  # translations and their velocities
@@ -697,6 +689,20 @@ def _local_fault_response(p, pv, args, y0, h, nper, k_exit, h_exit, t0, sample_r
         decay *= 2
     st = np.concatenate([seg[: n_per * nper], np.tile(base, (z1 - n_per, 1))])
     return _sample_filtered(p, st, h, t0 - t_start, sample_rate_hz, n_samples, antialias)
+
+
+def _base_mesh_period(pv, args, y0, h, nper, k_exit, h_exit, t0):
+    """One mesh period of the steady state of a mesh whose pinion teeth are all alike, (nper, 12): row q is
+    the state q steps after a pair enters contact. Integrated over the settling time and two mesh periods;
+    None unless it repeats both at the first sample t0 (else the record starts inside the start transient)
+    and at the end."""
+    nb = int(math.ceil(t0 / h)) + 2 * nper + 3
+    rec = _rk4_dense_mesh(y0, 0.0, h, nb, nper, k_exit, h_exit, pv, *args)
+    t_mesh = nper * h
+    if not (_is_periodic(rec, h, t_mesh, t_ref=t0) and _is_periodic(rec, h, t_mesh)):
+        return None
+    i_m = ((nb - 3 - nper) // nper) * nper  # a mesh-period boundary with a whole period after it
+    return rec[i_m : i_m + nper]
 
 
 def _mesh_periodic(args) -> bool:
