@@ -18,7 +18,6 @@ read-back >= 100x real time. Printed as measured; this is a benchmark, not a tes
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import shutil
@@ -30,8 +29,10 @@ import numpy as np
 
 
 def _digests(folder: Path) -> dict[str, str]:
+    from service.datasets.generate import sha256_file
+
     return {
-        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        str(p.relative_to(folder)): sha256_file(p)
         for p in sorted(folder.rglob("*"))
         if p.is_file() and p.name != "timing.json"
     }

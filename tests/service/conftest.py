@@ -35,6 +35,17 @@ TEST_DATASET = {
 }
 
 
+def folder_digests(folder: Path) -> dict[str, str]:
+    """sha256 of every file below ``folder`` except timing.json (the only file a rerun may change)."""
+    from service.datasets.generate import sha256_file
+
+    return {
+        str(p.relative_to(folder)): sha256_file(p)
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and p.name != "timing.json"
+    }
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -8,15 +8,14 @@ every file but timing.json.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
-from pathlib import Path
 
 import pytest
 
 from service.datasets import DaskExecutor, DatasetSpec, LocalExecutor, generate
 from service.datasets.executor import local_cluster
+from tests.service.conftest import folder_digests
 
 distributed = pytest.importorskip("distributed")
 
@@ -31,13 +30,6 @@ SPEC = {
     "snr_db": [10.0, 40.0],
 }
 
-
-def _digests(folder: Path) -> dict[str, str]:
-    return {
-        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(folder.rglob("*"))
-        if p.is_file() and p.name != "timing.json"
-    }
 
 
 @pytest.fixture(scope="module")
@@ -70,9 +62,9 @@ def test_dask_output_identical_to_local_pool(cluster, tmp_path):
     with LocalExecutor(2) as ex:
         generate(spec, tmp_path / "local", executor=ex, progress=False)
     assert manifest["n_shards"] == 4
-    dask_files = _digests(tmp_path / "dask")
+    dask_files = folder_digests(tmp_path / "dask")
     assert len(dask_files) == 2 * 4 + 3  # shards and their parts, spec.json, features.parquet, manifest.json
-    assert dask_files == _digests(tmp_path / "local")
+    assert dask_files == folder_digests(tmp_path / "local")
     timing = json.loads((tmp_path / "dask" / "timing.json").read_text())["runs"][-1]
     assert timing["executor"].startswith("DaskExecutor(tcp://127.0.0.1")
 
@@ -82,8 +74,8 @@ def test_dask_resume_after_lost_shard(cluster, tmp_path):
     spec = DatasetSpec.from_dict({**SPEC, "n_signals": 4})
     with DaskExecutor(cluster.scheduler_address) as ex:
         generate(spec, tmp_path / "job", executor=ex, progress=False)
-        reference = _digests(tmp_path / "job")
+        reference = folder_digests(tmp_path / "job")
         (tmp_path / "job" / "shards" / "shard-00001.features.parquet").unlink()
         (tmp_path / "job" / "shards" / "shard-00001.mcap").unlink()
         generate(spec, tmp_path / "job", executor=ex, progress=False)
-    assert _digests(tmp_path / "job") == reference
+    assert folder_digests(tmp_path / "job") == reference

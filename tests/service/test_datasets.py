@@ -29,6 +29,7 @@ from service.datasets import (
     state_counts,
 )
 from service.exceptions import DatasetConflict, InvalidSpec
+from tests.service.conftest import folder_digests
 
 SMALL = {
     "name": "small",
@@ -43,14 +44,6 @@ SMALL = {
 }
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "specs"
 
-
-def _digests(folder: Path) -> dict[str, str]:
-    """sha256 of every file below ``folder`` except timing.json (the only file allowed to differ)."""
-    return {
-        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(folder.rglob("*"))
-        if p.is_file() and p.name != "timing.json"
-    }
 
 
 @pytest.fixture(scope="module")
@@ -219,7 +212,7 @@ def test_resume_after_crash_is_byte_identical(small_job, tmp_path):
     progress = []
     generate(spec, out, executor=InlineExecutor(), progress=False, on_progress=lambda *a: progress.append(a))
 
-    assert _digests(out) == _digests(reference)
+    assert folder_digests(out) == folder_digests(reference)
     assert {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in before} == before
     assert progress == [(8, 12), (12, 12)]  # the finished shards count from the start
     runs = json.loads((out / "timing.json").read_text())["runs"]
@@ -234,7 +227,7 @@ def test_rerun_of_finished_job_rewrites_no_shard(small_job, tmp_path):
     stamps = {p: p.stat().st_mtime_ns for p in (out / "shards").iterdir()}
     generate(spec, out, executor=InlineExecutor(), progress=False)
     assert {p: p.stat().st_mtime_ns for p in (out / "shards").iterdir()} == stamps
-    assert _digests(out) == _digests(reference)
+    assert folder_digests(out) == folder_digests(reference)
 
 
 def test_other_spec_in_same_folder_is_refused(small_job, tmp_path):
@@ -245,7 +238,7 @@ def test_other_spec_in_same_folder_is_refused(small_job, tmp_path):
     other = DatasetSpec.from_dict({**SMALL, "seed": 8})
     with pytest.raises(DatasetConflict, match="another spec"):
         generate(other, out, executor=InlineExecutor(), progress=False)
-    assert _digests(out) == _digests(reference)
+    assert folder_digests(out) == folder_digests(reference)
     (tmp_path / "stuff").mkdir()
     (tmp_path / "stuff" / "notes.txt").write_text("mine")
     with pytest.raises(DatasetConflict, match="not empty"):
