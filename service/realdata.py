@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from classifier.features import CLASSIC_FEATURES
+
 __all__ = ["import_recordings", "window_features", "real_split_results", "synthetic_model_results", "main"]
 
 CHANNELS = ("a1", "a2", "a3", "a4")
@@ -173,17 +175,8 @@ def _train_synthetic(out: Path, workers: int | None) -> Path:
 #: Variants of the synthetic model: the features each uses (None: the trained model as is).
 SYNTHETIC_VARIANTS: dict[str, tuple[str, ...] | None] = {
     "all features (unit taken as m/s^2)": None,
-    "scale-free (no RMS, peak-to-peak, sideband RMS)": (
-        "kurtosis",
-        "crest_factor",
-        "tsa_crest_factor",
-        "fm0",
-        "fm4",
-        "na4",
-        "m6a",
-        "m8a",
-        "energy_ratio",
-        "sideband_level_db",
+    "scale-free (no RMS, peak-to-peak, sideband RMS)": tuple(
+        name for name in CLASSIC_FEATURES if name not in ("rms", "peak_to_peak", "sideband_rms")
     ),
     "assumption-free (kurtosis, crest factor)": ("kurtosis", "crest_factor"),
 }
