@@ -15,11 +15,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import simcore
-from service.exceptions import LimitExceeded
+from service.exceptions import InvalidSpec, LimitExceeded
 from simcore import IntegrationCost, integration_steps
 
 __all__ = [
@@ -27,6 +29,7 @@ __all__ = [
     "DEFAULT_PRESET",
     "IntegrationCost",
     "ScenarioInputs",
+    "base_scenario",
     "build_scenario",
     "check_integration_cost",
     "integration_steps",
@@ -84,6 +87,54 @@ class ScenarioInputs:
     snr_db: float | None = None
     seed: int | None = None
     integrator: str | None = None
+
+
+#: The parameter groups of a scenario that an asset or a dataset spec may override field by field (SI names).
+_OVERRIDABLE = {"gear": simcore.GearPair, "model": simcore.MeshModel, "supports": simcore.Supports}
+
+
+def base_scenario(preset: str, **overrides: Mapping[str, Any] | None) -> simcore.Scenario:
+    """The preset ``preset`` with some fields of its gear pair, mesh model or supports replaced.
+
+    Parameters
+    ----------
+    preset : str
+        simcore preset name.
+    **overrides
+        ``gear``, ``model``, ``supports``: mappings of field -> value in simcore's SI names (``module_m``,
+        ``teeth_pinion``, ``fillet_foundation``, ``stiffness_n_m``, ...).
+
+    Raises
+    ------
+    InvalidSpec
+        An unknown group or field, or a value simcore refuses; the field is named ``gear.module_m`` etc.
+    """
+    try:
+        sc = simcore.preset(preset)
+    except simcore.SimcoreError as exc:
+        raise InvalidSpec("preset", str(exc)) from None
+    changes = {}
+    for group, values in overrides.items():
+        if group not in _OVERRIDABLE:
+            raise InvalidSpec(group, f"unknown parameter group; the groups are {', '.join(_OVERRIDABLE)}")
+        if not values:
+            continue
+        if not isinstance(values, Mapping):
+            raise InvalidSpec(group, f"must be a table of field = value, got {type(values).__name__}")
+        known = {f.name: f for f in dataclasses.fields(_OVERRIDABLE[group])}
+        for name, value in values.items():
+            if name not in known:
+                raise InvalidSpec(f"{group}.{name}", f"unknown field; the fields are {', '.join(known)}")
+            if isinstance(value, (Mapping, list, tuple)) or value is None:
+                raise InvalidSpec(f"{group}.{name}", f"must be a number, a boolean or a string, got {value!r}")
+        try:
+            changes[group] = dataclasses.replace(getattr(sc, group), **dict(values))
+        except simcore.SimcoreError as exc:
+            name = getattr(exc, "name", "") or next(iter(values))
+            raise InvalidSpec(f"{group}.{name}", str(exc)) from None
+        except TypeError as exc:
+            raise InvalidSpec(group, str(exc)) from None
+    return dataclasses.replace(sc, **changes) if changes else sc
 
 
 def _given(**values) -> dict:

@@ -164,9 +164,14 @@ class DiagnoseResponse(BaseModel):
     )
     probabilities: dict[str, float] = Field(description="Calibrated probability of each state")
     severity: Severity
-    ood: bool = Field(description="True if the signal is unlike the training data")
+    ood: bool = Field(description="True if the signal is outside the model's envelope or unlike its training data")
     ood_score: float
     ood_threshold: float
+    ood_reason: str | None = Field(
+        None,
+        description="Why the answer is unknown: the input outside the trained envelope with its value and range "
+        "(e.g. 'speed_rpm 1000 outside the trained 350–650 r/min'), or the feature distance above its threshold",
+    )
     model_version: str = Field(description="Id of the model that made the diagnosis")
     features: dict[str, FeatureValue] = Field(description="Condition features with their units")
     signal: SignalInfo

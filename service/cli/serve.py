@@ -94,10 +94,11 @@ def load_diagnoser(model: str | None, data_dir: str | None):
         info = folder / "service.json"
         if info.is_file():
             teeth = int(json.loads(info.read_text()).get("teeth_pinion", 55))
-        card = folder / "model_card.json"
-        loaded = LoadedModel(
-            folder.name, load_model_dir(model), json.loads(card.read_text()) if card.is_file() else {}, teeth
-        )
+        from service.models.envelope import Envelope
+
+        card_file = folder / "model_card.json"
+        card = json.loads(card_file.read_text()) if card_file.is_file() else {}
+        loaded = LoadedModel(folder.name, load_model_dir(model), card, teeth, Envelope.from_card(card))
         return Diagnoser(ModelRegistry(settings.models_dir), settings.max_signal_samples).pin(loaded)
     registry = ModelRegistry(settings.models_dir)
     d = Diagnoser(registry, settings.max_signal_samples)
@@ -144,7 +145,13 @@ def _diagnose(a: argparse.Namespace) -> int:
     if speed is None:
         raise InvalidInput(f"{path.name} has no operating state: give --speed-rpm")
     result = diagnoser.diagnose(
-        rec.samples, rec.sample_rate_hz, speed, rec.quantity, a.unit or rec.unit, model=model
+        rec.samples,
+        rec.sample_rate_hz,
+        speed,
+        rec.quantity,
+        a.unit or rec.unit,
+        model=model,
+        torque_nm=rec.torque_nm,
     )
     out = result.to_dict()
     out["channel"] = rec.channel

@@ -38,7 +38,13 @@ import orjson
 import classifier
 import simcore
 from service.exceptions import InputNotFound, InvalidSpec, LimitExceeded
-from service.scenarios import DEFAULT_CRACK_ANGLE_DEG, DEFAULT_PRESET, ScenarioInputs, build_scenario
+from service.scenarios import (
+    DEFAULT_CRACK_ANGLE_DEG,
+    DEFAULT_PRESET,
+    ScenarioInputs,
+    base_scenario,
+    build_scenario,
+)
 
 __all__ = [
     "STATES",
@@ -259,6 +265,11 @@ class DatasetSpec:
         Precision of the samples stored in the shards. float32 (default) halves the shard size and the
         compression time; the features are computed on the stored (rounded) samples, so the feature table can
         be recomputed exactly from the shards.
+    gear, model : tuple of (str, value)
+        Overrides of fields of the preset's ``simcore.GearPair`` and ``simcore.MeshModel``, in simcore's SI
+        names (``teeth_pinion``, ``module_m``, ``fillet_foundation``, ...): how a monitored asset's own gear pair
+        is simulated (:mod:`service.assets`). Empty (the default) keeps the preset's; an empty group is left out
+        of :meth:`to_dict`, so the hash of a spec without overrides is what it was before they existed.
     """
 
     name: str
@@ -278,6 +289,8 @@ class DatasetSpec:
     quantity: str = "displacement"
     preset: str = DEFAULT_PRESET
     sample_format: str = "float32"
+    gear: tuple[tuple[str, Any], ...] = ()
+    model: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         if (
@@ -320,6 +333,12 @@ class DatasetSpec:
                 f"must include {QUANTITY_CHANNELS[self.quantity]!r}, the channel of "
                 f"quantity {self.quantity!r} the features are computed on",
             )
+        for group in ("gear", "model"):
+            items = getattr(self, group)
+            if isinstance(items, Mapping):
+                items = tuple(sorted(items.items()))
+            object.__setattr__(self, group, tuple(items))
+        base_scenario(self.preset, gear=dict(self.gear), model=dict(self.model))  # InvalidSpec("gear.x", ...)
         if self.torque_nm is None:  # the preset's torque ± 20 %
             t0 = simcore.preset(self.preset).operating.torque_nm
             object.__setattr__(self, "torque_nm", Distribution("uniform", (0.8 * t0, 1.2 * t0)))
@@ -375,6 +394,11 @@ class DatasetSpec:
                 kw[name] = Distribution.parse(name, data[name], log=log, positive=positive)
         if "snr_db" in data:
             kw["snr_db"] = _snr_choices(data["snr_db"])
+        for group in ("gear", "model"):
+            if group in data:
+                if not isinstance(data[group], Mapping):
+                    raise InvalidSpec(group, f"must be a table of field = value, got {data[group]!r}")
+                kw[group] = tuple(sorted(data[group].items()))
         if "channels" in data:
             ch = data["channels"]
             if isinstance(ch, str):
@@ -404,7 +428,12 @@ class DatasetSpec:
             "quantity": self.quantity,
             "preset": self.preset,
             "sample_format": self.sample_format,
+            **{group: dict(getattr(self, group)) for group in ("gear", "model") if getattr(self, group)},
         }
+
+    def base_scenario(self) -> simcore.Scenario:
+        """The preset with this spec's gear and model overrides: the scenario every signal starts from."""
+        return _base(self.preset, self.gear, self.model)
 
     def canonical_json(self) -> bytes:
         """UTF-8 JSON of :meth:`to_dict`, sorted keys, no whitespace: the bytes :attr:`sha256` hashes."""
@@ -474,7 +503,7 @@ class DatasetSpec:
         Raises InvalidSpec naming the spec field of the first invalid parameter (e.g. a crack through the
         tooth root, a sample rate below twice the third mesh harmonic, a signal shorter than two revolutions).
         """
-        base = simcore.preset(self.preset)
+        base = self.base_scenario()
         min_rev = min(self.speed_rpm.extremes) / 60.0 * self.duration_s
         if min_rev < 2.0:
             raise InvalidSpec(
@@ -696,6 +725,11 @@ def _build(base: simcore.Scenario, spec: DatasetSpec, p: SignalParameters) -> si
     return build_scenario(inputs, base)
 
 
+@lru_cache(maxsize=16)
+def _base(preset: str, gear: tuple, model: tuple) -> simcore.Scenario:
+    return base_scenario(preset, gear=dict(gear), model=dict(model))
+
+
 def scenario(spec: DatasetSpec, index: int) -> simcore.Scenario:
     """The simcore scenario of signal ``index``."""
-    return _build(simcore.preset(spec.preset), spec, signal_parameters(spec, index))
+    return _build(spec.base_scenario(), spec, signal_parameters(spec, index))

@@ -7,12 +7,21 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from classifier import STATES, Diagnosis, QuantityMismatch, extract_features, feature_units
+from classifier import (
+    STATES,
+    TIME_FEATURES,
+    Diagnosis,
+    QuantityMismatch,
+    Severity,
+    extract_features,
+    feature_units,
+)
 from service.exceptions import InvalidInput, ModelUnavailable
 from service.models.registry import LoadedModel, ModelRegistry
 
@@ -21,6 +30,9 @@ from .signal import check_amplitude, check_signal, to_si
 __all__ = ["DiagnosisReport", "Diagnoser"]
 
 log = logging.getLogger("gearcm.diagnosis")
+
+#: The state answered for a record the model cannot judge (classifier's ``unknown``).
+UNKNOWN = "unknown"
 
 
 @dataclass(frozen=True)
@@ -142,6 +154,19 @@ class Diagnoser:
             )
         return m
 
+    @staticmethod
+    def _ood_reason(m: LoadedModel, d: Diagnosis, fs: float, rpm: float, torque_nm: float | None) -> str | None:
+        """Why the record is out of distribution: outside the envelope, else too far in feature space."""
+        outside = m.envelope.reason(speed_rpm=rpm, torque_nm=torque_nm, sample_rate_hz=fs)
+        if outside is not None:
+            return outside
+        if d.ood:
+            return (
+                f"features unlike the training data: distance {d.ood_score:.3g} above the threshold "
+                f"{d.ood_threshold:.3g} (inside the trained envelope)"
+            )
+        return None
+
     def diagnose(
         self,
         samples: np.ndarray,
@@ -151,8 +176,16 @@ class Diagnoser:
         unit: str,
         *,
         model: LoadedModel | None = None,
+        torque_nm: float | None = None,
+        feature_set: str | None = None,
+        transform: Callable[[dict[str, float]], dict[str, float]] | None = None,
     ) -> DiagnosisReport:
         """Check the signal, compute its features and diagnose it.
+
+        A signal outside the model's operating envelope (speed, torque when given, sample rate; see
+        :class:`~service.models.envelope.Envelope`) is answered ``unknown`` with ``ood_reason`` naming the
+        input, its value and the trained range. Inside it, the model's feature-space distance may still flag it
+        (``ood_reason`` then gives the distance and the threshold).
 
         Parameters
         ----------
@@ -165,6 +198,14 @@ class Diagnoser:
             What was measured and in which unit (see :data:`service.diagnosis.signal.UNITS`).
         model : LoadedModel, optional
             Default: the active model.
+        torque_nm : float, optional
+            Pinion torque (N·m), if known; checked against the envelope.
+        feature_set : {"all", "time"}, optional
+            Features to compute (``classifier.extract_features``); "time" needs no tooth count and works at any
+            sample rate. Default: "time" for a model that uses only ``classifier.TIME_FEATURES``, else "all".
+        transform : callable, optional
+            Applied to the features before the model sees them (an asset's baseline-relative features); the
+            report keeps the features as measured.
         """
         m = model or self.current()
         fs, rpm = check_signal(samples, sample_rate_hz, speed_rpm, self.max_signal_samples)
@@ -172,9 +213,11 @@ class Diagnoser:
         if q != m.quantity:
             raise QuantityMismatch("quantity", m.quantity, q)
         check_amplitude(x, q, si)
+        if feature_set is None:
+            feature_set = "time" if set(m.model.features_) <= set(TIME_FEATURES) else "all"
         try:
             with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
-                feats = extract_features(x, fs, shaft_hz=rpm / 60.0, teeth=m.teeth)
+                feats = extract_features(x, fs, shaft_hz=rpm / 60.0, teeth=m.teeth, feature_set=feature_set)
             feats = {k: float(v) for k, v in feats.items()}
         except (ZeroDivisionError, OverflowError, FloatingPointError) as e:
             raise InvalidInput(
@@ -187,9 +230,11 @@ class Diagnoser:
                 f"the features {', '.join(bad)} of this signal are not finite: it is numerically degenerate "
                 "(e.g. exactly periodic, or far below any sensor's resolution)"
             )
-        d = m.model.diagnose(feats, q, unit=si if si == m.unit else None)
+        d = m.model.diagnose(feats if transform is None else transform(feats), q, unit=si if si == m.unit else None)
         probs = dict.fromkeys(STATES, 0.0)
         probs.update(d.probabilities)
-        d = dataclasses.replace(d, probabilities=probs)
+        d = dataclasses.replace(d, probabilities=probs, ood_reason=self._ood_reason(m, d, fs, rpm, torque_nm))
+        if d.ood_reason is not None:
+            d = dataclasses.replace(d, state=UNKNOWN, ood=True, severity=Severity())
         n = int(samples.shape[0])
         return DiagnosisReport(d, m.id, feats, feature_units(si), n, n / fs, n / fs * rpm / 60.0, q, si)

@@ -1,4 +1,5 @@
-"""The work of the two job kinds: ``dataset`` (generate into ``datasets/<id>/``) and ``training``.
+"""The work of the job kinds: ``dataset`` (generate into ``datasets/<id>/``), ``training`` and
+``commissioning`` (an asset's dataset, baseline and model: :mod:`service.assets.commission`).
 
 The runner (:mod:`service.jobs.runner`) knows nothing of datasets or models; these functions are what it runs.
 
@@ -25,7 +26,13 @@ from service.models.default import write_service_info
 from .runner import JobContext, Runner
 from .store import ACTIVE, Job
 
-__all__ = ["dataset_runner", "training_runner", "TRAINING_PREFIX", "sweep_training_folders"]
+__all__ = [
+    "dataset_runner",
+    "training_runner",
+    "commissioning_runner",
+    "TRAINING_PREFIX",
+    "sweep_training_folders",
+]
 
 log = logging.getLogger("gearcm.jobs")
 
@@ -35,8 +42,9 @@ TRAINING_PREFIX = ".training-"
 _WATCH_S = 0.25
 
 
-def _progress_executor(inner, ctx: JobContext, spec):
-    """Wrap an executor so that every finished shard updates the job's progress and checks for a cancel."""
+def _progress_executor(inner, ctx: JobContext, spec, total: int | None = None):
+    """Wrap an executor so that every finished shard updates the job's progress and checks for a cancel.
+    ``total``: the job's progress total when it does more than generate (default the spec's signals)."""
     from service.datasets import STATES, Executor, signal_parameters
 
     class _Progress(Executor):
@@ -53,7 +61,7 @@ def _progress_executor(inner, ctx: JobContext, spec):
                     for i in spec.shard_range(shard):
                         counts[signal_parameters(spec, i).state] += 1
                         done += 1
-            ctx.progress(done, spec.n_signals, counts)
+            ctx.progress(done, spec.n_signals if total is None else total, counts)
             ctx.check()
             for result in inner.map_unordered(fn, items):
                 done += int(result["n_signals"])
@@ -110,6 +118,28 @@ class _StopWatcher:
                 request_stop(self.out_dir, f"the job ended: {exc_type.__name__}")
 
 
+def _generate(spec, out_dir: Path, ctx: JobContext, executor: SharedExecutor, settings, total: int | None = None):
+    """Generate (or resume) a dataset into ``out_dir`` for a running job: progress per shard, and a cancel or a
+    shutdown stops the shards through the folder's stop marker. Returns the manifest."""
+    from service.datasets import generate
+    from service.datasets.generate import clear_stop
+
+    ctx.check()
+    clear_stop(out_dir)  # left by an earlier run; a cancel from now on writes it again
+    with _StopWatcher(ctx, out_dir):
+        try:
+            return generate(
+                spec,
+                out_dir,
+                executor=_progress_executor(executor.get(), ctx, spec, total),
+                progress=False,
+                limits=settings,
+            )
+        except Exception:
+            ctx.check()  # a shard stopped by the marker (or a pool killed at shutdown): cancel / stop
+            raise
+
+
 def dataset_runner(datasets_dir: str | os.PathLike, executor: SharedExecutor, settings: Any = None) -> Runner:
     """The work of a ``dataset`` job: :func:`service.datasets.generate` into ``datasets/<job id>/``, with the
     size and free-space limits of ``settings`` (default: the ``GEARCM_*`` environment)."""
@@ -118,25 +148,10 @@ def dataset_runner(datasets_dir: str | os.PathLike, executor: SharedExecutor, se
         shutil.rmtree(trash, ignore_errors=True)
 
     def run(job: Job, ctx: JobContext) -> dict:
-        from service.datasets import DatasetSpec, generate
-        from service.datasets.generate import clear_stop
+        from service.datasets import DatasetSpec
 
         spec = DatasetSpec.from_dict(job.spec)
-        out_dir = datasets_dir / job.id
-        ctx.check()
-        clear_stop(out_dir)  # left by an earlier run; a cancel from now on writes it again
-        with _StopWatcher(ctx, out_dir):
-            try:
-                manifest = generate(
-                    spec,
-                    out_dir,
-                    executor=_progress_executor(executor.get(), ctx, spec),
-                    progress=False,
-                    limits=settings,
-                )
-            except Exception:
-                ctx.check()  # a shard stopped by the marker (or a pool killed at shutdown): cancel / stop
-                raise
+        manifest = _generate(spec, datasets_dir / job.id, ctx, executor, settings)
         ctx.progress(spec.n_signals, spec.n_signals, manifest["counts"])
         return {
             "n_signals": manifest["n_signals"],
@@ -156,7 +171,7 @@ def sweep_training_folders(models_dir: str | os.PathLike, store) -> list[str]:
     removed = []
     for folder in Path(models_dir).glob(f"{TRAINING_PREFIX}*"):
         job_id = folder.name[len(TRAINING_PREFIX) :]
-        if not job_id.startswith("t"):  # not a training job's (e.g. the default model's)
+        if not job_id.startswith(("t", "c")):  # not a training or commissioning job's (e.g. the default model's)
             continue
         try:
             active = store.get(job_id).state in ACTIVE
@@ -214,5 +229,32 @@ def training_runner(settings, registry) -> Runner:
             "macro_f1": m.get("macro_f1"),
             "activated": bool(spec.get("activate")),
         }
+
+    return run
+
+
+def commissioning_runner(settings, registry, executor: SharedExecutor, assets, recording_paths=None) -> Runner:
+    """The work of a ``commissioning`` job: :func:`service.assets.commission.run_commissioning`, its dataset
+    generated like a dataset job's (same executor, progress and cancel)."""
+
+    def run(job: Job, ctx: JobContext) -> dict:
+        from service.assets.commission import run_commissioning
+
+        total = job.total or None
+
+        def generate_dataset(spec, out_dir: Path) -> dict:
+            return _generate(spec, out_dir, ctx, executor, settings, total)
+
+        with contextlib.suppress(Exception):
+            sweep_training_folders(registry.dir, ctx.store)
+        return run_commissioning(
+            job,
+            ctx,
+            generate_dataset=generate_dataset,
+            settings=settings,
+            registry=registry,
+            assets=assets,
+            recording_paths=recording_paths,
+        )
 
     return run

@@ -23,7 +23,7 @@ def write_service_info(model_dir: str | os.PathLike, dataset_spec: dict, dataset
     import simcore
 
     preset = dataset_spec.get("preset", DEFAULT_PRESET)
-    teeth = simcore.preset(preset).gear.teeth_pinion
+    teeth = dataset_spec.get("gear", {}).get("teeth_pinion") or simcore.preset(preset).gear.teeth_pinion
     info = {"dataset_id": dataset_id, "preset": preset, "teeth_pinion": teeth}
     Path(model_dir, "service.json").write_bytes(orjson.dumps(info, option=orjson.OPT_INDENT_2))
 

@@ -17,7 +17,7 @@ import os
 import shutil
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +26,8 @@ import orjson
 from classifier import GearStateModel, load_model, save_model, write_model_card
 from service.exceptions import Conflict, InvalidInput, NotFound
 from service.storage import ID_PATTERN, check_id, remove_tree
+
+from .envelope import Envelope
 
 __all__ = ["DEFAULT_TEETH", "MODEL_FILE", "LoadedModel", "ModelRegistry"]
 
@@ -48,12 +50,14 @@ RESERVED_IDS = frozenset({"active", "jobs", _ACTIVE_FILE})
 
 @dataclass(frozen=True)
 class LoadedModel:
-    """A model ready to diagnose: its id, the fitted model, its card and the pinion teeth it assumes."""
+    """A model ready to diagnose: its id, the fitted model, its card, the pinion teeth it assumes, and the
+    operating envelope it was trained on (:class:`~service.models.envelope.Envelope`)."""
 
     id: str
     model: GearStateModel
     card: dict
     teeth: int
+    envelope: Envelope = field(default_factory=Envelope)
 
     @property
     def quantity(self) -> str:
@@ -141,7 +145,7 @@ class ModelRegistry:
             teeth = int(orjson.loads((path / _SERVICE_FILE).read_bytes())["teeth_pinion"])
         except (OSError, orjson.JSONDecodeError, KeyError, TypeError, ValueError):
             teeth = DEFAULT_TEETH
-        return LoadedModel(model_id, model, card, teeth)
+        return LoadedModel(model_id, model, card, teeth, Envelope.from_card(card))
 
     def activate(self, model_id: str) -> None:
         """Make a model the active one (after checking it loads)."""

@@ -36,7 +36,7 @@ __all__ = [
 ]
 
 MODEL_FILE = "model.skops"
-FEATURE_SETS = ("all", "classic", "paper")
+FEATURE_SETS = ("all", "classic", "paper", "time")
 #: Held-out share of the dataset for the model card's metrics (the model also holds out calibration rows).
 TEST_FRACTION = 0.2
 
@@ -148,10 +148,12 @@ def load_dataset(folder: str | os.PathLike) -> DatasetTable:
 
 
 def _feature_list(features: str) -> tuple[str, ...] | None:
-    from classifier import CLASSIC_FEATURES, PAPER_FEATURES
+    from classifier import CLASSIC_FEATURES, PAPER_FEATURES, TIME_FEATURES
 
     if features == "all":
         return None
+    if features == "time":
+        return tuple(TIME_FEATURES)
     if features == "paper":
         return tuple(PAPER_FEATURES)
     if features == "classic":
@@ -224,9 +226,10 @@ def train(
         A finished dataset folder.
     out_dir : path
         Model folder to write (``model.skops``, ``model_card.json``, ``model_card.md``).
-    features : {"all", "classic", "paper"}
+    features : {"all", "classic", "paper", "time"}
         Every feature of the table, the 13 classic ones (``classifier.CLASSIC_FEATURES``: the first model
-        version's), or the paper's three (RMS, kurtosis, peak-to-peak).
+        version's), the paper's three (RMS, kurtosis, peak-to-peak), or the four time-domain ones
+        (``classifier.TIME_FEATURES``: no tooth count or shaft speed needed, any sample rate).
     quantity : {"displacement", "acceleration"}, optional
         Checked against the dataset's quantity (a dataset holds the features of one quantity).
     test_fraction : float

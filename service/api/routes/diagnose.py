@@ -190,8 +190,8 @@ async def diagnose(request: Request, services: ServicesDep) -> Response:
 async def _diagnose(diagnoser, sig: SignalInput, model) -> DiagnosisReport:
     args = (sig.samples, sig.sample_rate_hz, sig.speed_rpm, sig.quantity, sig.unit)
     if sig.samples.shape[0] > INLINE_SAMPLES:
-        return await run_in_threadpool(diagnoser.diagnose, *args, model=model)
-    return diagnoser.diagnose(*args, model=model)
+        return await run_in_threadpool(diagnoser.diagnose, *args, model=model, torque_nm=sig.torque_nm)
+    return diagnoser.diagnose(*args, model=model, torque_nm=sig.torque_nm)
 
 
 async def _log(
