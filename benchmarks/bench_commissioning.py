@@ -62,7 +62,7 @@ def _scores(model, table, rows) -> dict:
 
 def learning_curve(asset, sizes: list[int], n_test: int, executor, work: Path) -> list[dict]:
     from service.assets.baseline import AssetBaseline
-    from service.assets.commission import relative_table, dataset_spec_for
+    from service.assets.commission import dataset_spec_for, relative_table
     from service.models.training import load_dataset, load_model_dir, train
 
     n_max = max(sizes)

@@ -5,20 +5,26 @@ It works on a feature table: ``X`` of shape (n_samples, n_columns) whose columns
 
 Structure after :meth:`GearStateModel.fit`::
 
-    classifier_   CalibratedClassifierCV(FrozenEstimator(Pipeline(StandardScaler, HistGradientBoostingClassifier)),
-                  method="temperature"): the pipeline is fitted on (1 − calibration_fraction) of the data and
-                  calibrated on the held-out rest. FrozenEstimator replaces cv="prefit", which scikit-learn 1.6
-                  deprecated and 1.9 rejects. Temperature scaling: one parameter for all classes, so a few
-                  hundred held-out rows suffice, and it keeps the argmax of the uncalibrated classifier
+    classifier_   CalibratedClassifierCV(FrozenEstimator(pipeline), method="temperature"): the pipeline is fitted
+                  on (1 − calibration_fraction) of the data and calibrated on the held-out rest. FrozenEstimator
+                  replaces cv="prefit", which scikit-learn 1.6 deprecated and 1.9 rejects. Temperature scaling:
+                  one parameter for all classes, so a few hundred held-out rows suffice, and it keeps the argmax
+                  of the uncalibrated classifier. The pipeline depends on ``estimator``:
+                  "hgb"       Pipeline(StandardScaler, HistGradientBoostingClassifier)
+                  "logistic"  Pipeline(signed log sign(x)·log1p(|x|), StandardScaler, LogisticRegression(C)):
+                              linear in the logarithm of the level features (for |x| >> 1; near the
+                              identity for |x| << 1, e.g. displacements in m), so it extrapolates to
+                              operating points (loads, speeds) beyond the training ones, where trees are flat
     crack_regressor_   HistGradientBoostingRegressor: crack length (m), fitted on the cracked and compound rows
     wear_regressor_    HistGradientBoostingRegressor: log10 wear cycles, fitted on the worn and compound rows
-    OOD detector       per-state Ledoit-Wolf Gaussians on standardised features; score = the smallest
-                       Mahalanobis distance to a state; threshold = the ood_quantile of the training scores
+    OOD detector       per-state Ledoit-Wolf Gaussians on standardised features (signed-log features first for
+                       "logistic"); score = the smallest Mahalanobis distance to a state; threshold = the
+                       ood_quantile of the training scores
 
-Single-row diagnosis is fast because :meth:`GearStateModel.fit` also packs the fitted trees into flat arrays that
-numpy walks all at once (:class:`_PackedTrees`); it checks on the calibration rows that this path gives the
-scikit-learn probabilities to 1e-9, else the model uses the scikit-learn path (``docs/features.md`` has the
-timings).
+Single-row diagnosis is fast because :meth:`GearStateModel.fit` also packs the fitted model into flat arrays that
+numpy evaluates at once: the trees (:class:`_PackedTrees`), or the coefficients of the logistic regression; it
+checks on the calibration rows that this path gives the scikit-learn probabilities to 1e-9, else the model uses
+the scikit-learn path (``docs/features.md`` has the timings).
 """
 
 from __future__ import annotations
@@ -34,17 +40,18 @@ from sklearn.calibration import CalibratedClassifierCV
 from sklearn.covariance import LedoitWolf
 from sklearn.ensemble import HistGradientBoostingClassifier, HistGradientBoostingRegressor
 from sklearn.frozen import FrozenEstimator
+from sklearn.linear_model import LogisticRegression
 from sklearn.metrics import confusion_matrix, f1_score
 from sklearn.model_selection import train_test_split
 from sklearn.pipeline import Pipeline
-from sklearn.preprocessing import StandardScaler
+from sklearn.preprocessing import FunctionTransformer, StandardScaler
 from sklearn.utils.validation import check_array, check_is_fitted
 from threadpoolctl import threadpool_limits
 
 from .exceptions import InvalidSignal, ModelError, QuantityMismatch
 from .features import FEATURE_NAMES
 
-__all__ = ["STATES", "QUANTITY_UNITS", "Diagnosis", "Severity", "GearStateModel", "evaluate"]
+__all__ = ["STATES", "QUANTITY_UNITS", "ESTIMATORS", "Diagnosis", "Severity", "GearStateModel", "evaluate"]
 
 #: The gear states, in the order of ``classes_`` and of the probability columns. The one list of state names:
 #: simcore labels its signals with them (``FaultState.state``), and the service uses this constant.
@@ -53,8 +60,12 @@ STATES: tuple[str, ...] = ("normal", "cracked", "worn", "compound")
 UNKNOWN = "unknown"
 #: Measured quantities a model can be trained on, with their SI unit.
 QUANTITY_UNITS: dict[str, str] = {"displacement": "m", "acceleration": "m/s^2"}
+#: The classifiers :class:`GearStateModel` can use (its ``estimator`` parameter).
+ESTIMATORS: tuple[str, ...] = ("hgb", "logistic")
 _CRACK_STATES = ("cracked", "compound")
 _WEAR_STATES = ("worn", "compound")
+#: lbfgs iterations of the logistic regression; standardised inputs converge in far fewer.
+_LOGISTIC_MAX_ITER = 5000
 
 
 @dataclass(frozen=True)
@@ -93,6 +104,9 @@ class Diagnosis:
         The record is out of the training distribution.
     ood_score, ood_threshold : float
         Its OOD score (smallest Mahalanobis distance to a state) and the threshold above which it is OOD.
+    ood_reason : str or None
+        Why the input is outside the model's envelope, when the caller knows (the service sets it, e.g. a
+        speed or sample rate outside the training range); None otherwise. The model itself never sets it.
     """
 
     state: str
@@ -102,6 +116,7 @@ class Diagnosis:
     ood: bool
     ood_score: float
     ood_threshold: float
+    ood_reason: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON types, the fields as named here (severity as a dict)."""
@@ -113,6 +128,7 @@ class Diagnosis:
             "ood": self.ood,
             "ood_score": self.ood_score,
             "ood_threshold": self.ood_threshold,
+            "ood_reason": self.ood_reason,
         }
 
 
@@ -186,6 +202,12 @@ def _softmax(z: np.ndarray) -> np.ndarray:
     return e / e.sum(axis=1, keepdims=True)
 
 
+def _signed_log(X: np.ndarray) -> np.ndarray:
+    """sign(x)·log(1 + |x|), elementwise: the logarithm of level features (RMS, peak-to-peak) and of the heavy
+    tails of the moment features (M6A, M8A), continuous through 0 for features of either sign (dB levels)."""
+    return np.sign(X) * np.log1p(np.abs(X))
+
+
 class GearStateModel(ClassifierMixin, BaseEstimator):
     """Classify the gear state from condition features, estimate the fault severity, flag unknown inputs.
 
@@ -198,8 +220,22 @@ class GearStateModel(ClassifierMixin, BaseEstimator):
         Measured quantity the features were computed from.
     unit : str, optional
         Unit of that quantity; default its SI unit (``m`` or ``m/s^2``).
+    estimator : {"hgb", "logistic"}
+        The state classifier. ``"hgb"`` (default): gradient-boosted trees, for feature tables that cover the
+        operating range densely (synthetic datasets). ``"logistic"``: multinomial logistic regression on the
+        signed logarithm of the standardised features, for few recordings at a few operating points: trees are
+        constant outside the training range, a linear model in the logarithm of the levels follows a trend in
+        load or speed (a model trained on two loads of a real gearbox classified the other three; see
+        ``docs/realdata.md``). The severity regressors are gradient-boosted trees with either.
+    logistic_c : float
+        Inverse L2 regularisation strength of the logistic regression (scikit-learn's ``C``, on standardised
+        inputs), > 0. Weak by default (10): a rule that holds at every load is often a ratio of two levels that
+        both grow with the load, i.e. equal and opposite coefficients of two correlated inputs, and a strong
+        penalty (0.1, 1) pulls such coefficients towards each other's sign and breaks the rule away from the
+        training loads. On the real gearbox data C = 10 was as good as or better than 0.1 and 1 in every
+        configuration tried (``docs/realdata.md``).
     max_iter : int
-        Boosting iterations of the classifier and the regressors.
+        Boosting iterations of the classifier (``"hgb"``) and of the regressors.
     learning_rate : float
         Boosting learning rate.
     max_leaf_nodes : int
@@ -236,7 +272,8 @@ class GearStateModel(ClassifierMixin, BaseEstimator):
     training_summary_ : dict
         Row counts per state and split, and the severity target ranges (JSON-serialisable).
     fast_path_ : bool
-        Whether the packed-tree prediction path was verified against scikit-learn and is used.
+        Whether the packed prediction path (trees, or the logistic coefficients) was verified against
+        scikit-learn and is used.
     """
 
     def __init__(
@@ -245,6 +282,8 @@ class GearStateModel(ClassifierMixin, BaseEstimator):
         quantity: str = "displacement",
         unit: str | None = None,
         *,
+        estimator: str = "hgb",
+        logistic_c: float = 10.0,
         max_iter: int = 100,
         learning_rate: float = 0.1,
         max_leaf_nodes: int = 15,
@@ -256,6 +295,8 @@ class GearStateModel(ClassifierMixin, BaseEstimator):
         self.features = features
         self.quantity = quantity
         self.unit = unit
+        self.estimator = estimator
+        self.logistic_c = logistic_c
         self.max_iter = max_iter
         self.learning_rate = learning_rate
         self.max_leaf_nodes = max_leaf_nodes
@@ -263,6 +304,13 @@ class GearStateModel(ClassifierMixin, BaseEstimator):
         self.ood_quantile = ood_quantile
         self.random_state = random_state
         self.n_threads = n_threads
+
+    #: What a model saved by an earlier version lacks, with the value that reproduces its behaviour.
+    _LEGACY_STATE = {"estimator": "hgb", "logistic_c": 10.0, "_fast_linear": None, "_ood_log": False}
+
+    def __setstate__(self, state: dict) -> None:
+        """Load a saved model (skops calls this); a model saved before ``estimator`` existed is an hgb one."""
+        super().__setstate__({**self._LEGACY_STATE, **state})
 
     def _threads(self):
         return nullcontext() if self.n_threads is None else threadpool_limits(limits=self.n_threads)
@@ -313,6 +361,10 @@ class GearStateModel(ClassifierMixin, BaseEstimator):
             raise ModelError(f"calibration_fraction must be in (0, 1), got {self.calibration_fraction!r}")
         if not 0.0 < self.ood_quantile < 1.0:
             raise ModelError(f"ood_quantile must be in (0, 1), got {self.ood_quantile!r}")
+        if self.estimator not in ESTIMATORS:
+            raise ModelError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
+        if self.estimator == "logistic" and not (np.isfinite(self.logistic_c) and self.logistic_c > 0):
+            raise ModelError(f"logistic_c must be a finite number > 0, got {self.logistic_c!r}")
         try:
             X = check_array(X, dtype=np.float64)
         except ValueError as exc:
@@ -351,21 +403,7 @@ class GearStateModel(ClassifierMixin, BaseEstimator):
             )
         except ValueError as exc:
             raise ModelError(f"cannot hold out a stratified calibration split from {counts}: {exc}") from None
-        pipe = Pipeline(
-            [
-                ("scale", StandardScaler()),
-                (
-                    "hgb",
-                    HistGradientBoostingClassifier(
-                        max_iter=self.max_iter,
-                        learning_rate=self.learning_rate,
-                        max_leaf_nodes=self.max_leaf_nodes,
-                        early_stopping=False,
-                        random_state=self.random_state,
-                    ),
-                ),
-            ]
-        ).fit(X_fit, c_fit)
+        pipe = self._pipeline().fit(X_fit, c_fit)
         # The frozen pipeline is not refitted, so the folds of CalibratedClassifierCV only decide which rows
         # cross_val_predict scores (all of them, with the same predictions): any cv >= 2 gives the same
         # calibrator. scikit-learn's default 5-fold split needs >= 5 calibration rows per state, so small
@@ -404,6 +442,37 @@ class GearStateModel(ClassifierMixin, BaseEstimator):
         self._pack(X_cal)
         return self
 
+    def _pipeline(self) -> Pipeline:
+        """The unfitted state classifier of ``estimator``."""
+        if self.estimator == "logistic":
+            return Pipeline(
+                [
+                    ("signed_log", FunctionTransformer(_signed_log)),
+                    ("scale", StandardScaler()),
+                    (
+                        "logistic",
+                        LogisticRegression(
+                            C=self.logistic_c, max_iter=_LOGISTIC_MAX_ITER, random_state=self.random_state
+                        ),
+                    ),
+                ]
+            )
+        return Pipeline(
+            [
+                ("scale", StandardScaler()),
+                (
+                    "hgb",
+                    HistGradientBoostingClassifier(
+                        max_iter=self.max_iter,
+                        learning_rate=self.learning_rate,
+                        max_leaf_nodes=self.max_leaf_nodes,
+                        early_stopping=False,
+                        random_state=self.random_state,
+                    ),
+                ),
+            ]
+        )
+
     @staticmethod
     def _target(values, n: int, name: str) -> np.ndarray:
         if values is None:
@@ -425,8 +494,12 @@ class GearStateModel(ClassifierMixin, BaseEstimator):
         ).fit(X, target)
 
     def _fit_ood(self, Xf: np.ndarray, code: np.ndarray) -> None:
-        scaler = StandardScaler().fit(Xf)
-        Z = scaler.transform(Xf)
+        # The OOD Gaussians live where the classifier works: on the signed logarithm for "logistic" (levels are
+        # closer to Gaussian there, and a change of load scales them), on the features themselves for "hgb".
+        self._ood_log = self.estimator == "logistic"
+        Xo = _signed_log(Xf) if self._ood_log else Xf
+        scaler = StandardScaler().fit(Xo)
+        Z = scaler.transform(Xo)
         centers, precisions = [], []
         for k in range(self.classes_.shape[0]):
             lw = LedoitWolf().fit(Z[code == k])
@@ -439,14 +512,23 @@ class GearStateModel(ClassifierMixin, BaseEstimator):
         self.ood_threshold_ = float(np.quantile(self._ood_score(Xf), self.ood_quantile))
 
     def _pack(self, X_cal: np.ndarray) -> None:
-        """Build the packed-tree fast path and keep it only if it reproduces scikit-learn on ``X_cal``."""
+        """Build the packed fast path and keep it only if it reproduces scikit-learn on ``X_cal``."""
         self.fast_path_ = False
         try:
             pipe = self.classifier_.calibrated_classifiers_[0].estimator.estimator
             calibrator = self.classifier_.calibrated_classifiers_[0].calibrators[0]
-            self._fast_scale = (pipe[0].mean_, pipe[0].scale_)
             self._fast_beta = float(calibrator.beta_)
-            self._fast_cls = _PackedTrees(pipe[-1])
+            if self.estimator == "logistic":
+                scale, lr = pipe[1], pipe[-1]
+                self._fast_scale = None
+                self._fast_cls = None
+                # Folded into one affine map of the signed-log features: z = ((s − mean) / scale) · Wᵀ + b.
+                coef = np.asarray(lr.coef_, dtype=np.float64) / scale.scale_[None, :]
+                self._fast_linear = (coef.T.copy(), np.asarray(lr.intercept_, dtype=np.float64) - coef @ scale.mean_)
+            else:
+                self._fast_scale = (pipe[0].mean_, pipe[0].scale_)
+                self._fast_linear = None
+                self._fast_cls = _PackedTrees(pipe[-1])
             self._fast_reg = {
                 name: (None if reg is None else _PackedTrees(reg))
                 for name, reg in (("crack", self.crack_regressor_), ("wear", self.wear_regressor_))
@@ -471,8 +553,12 @@ class GearStateModel(ClassifierMixin, BaseEstimator):
         return X[:, self._cols]
 
     def _proba_fast(self, Xf: np.ndarray) -> np.ndarray:
-        mean, scale = self._fast_scale
-        raw = self._fast_cls.raw((Xf - mean) / scale)
+        if self._fast_linear is not None:
+            weights, intercept = self._fast_linear
+            raw = _signed_log(Xf) @ weights + intercept
+        else:
+            mean, scale = self._fast_scale
+            raw = self._fast_cls.raw((Xf - mean) / scale)
         if raw.shape[1] == 1:  # binary: one decision value d, logits (-d, d) as in CalibratedClassifierCV
             raw = np.hstack([-raw, raw])
         return _softmax(self._fast_beta * raw)
@@ -484,6 +570,8 @@ class GearStateModel(ClassifierMixin, BaseEstimator):
             return self.classifier_.predict_proba(Xf)
 
     def _ood_score(self, Xf: np.ndarray) -> np.ndarray:
+        if self._ood_log:
+            Xf = _signed_log(Xf)
         Z = (Xf - self._ood_mean) / self._ood_scale
         D = Z[:, None, :] - self._ood_centers[None, :, :]
         d2 = np.einsum("nki,kij,nkj->nk", D, self._ood_precisions, D)

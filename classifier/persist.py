@@ -128,6 +128,19 @@ def _jsonable(obj):
     return obj
 
 
+def _estimator(model: GearStateModel) -> str:
+    return getattr(model, "estimator", "hgb")  # models saved before the estimator parameter are "hgb"
+
+
+def _classifier_text(model: GearStateModel) -> str:
+    if _estimator(model) == "logistic":
+        return f"signed log + StandardScaler + LogisticRegression(C={model.logistic_c})"
+    return (
+        "StandardScaler + HistGradientBoostingClassifier("
+        f"max_iter={model.max_iter}, learning_rate={model.learning_rate}, max_leaf_nodes={model.max_leaf_nodes})"
+    )
+
+
 def model_card(model: GearStateModel, metrics: dict, *, training_spec_hash: str, dataset_info: dict) -> dict:
     """The model card as a JSON-serialisable dict (see :func:`write_model_card`)."""
     if not hasattr(model, "classes_"):
@@ -143,15 +156,15 @@ def model_card(model: GearStateModel, metrics: dict, *, training_spec_hash: str,
             "classes": list(model.classes_),
             "features": [{"name": f, "unit": units.get(f, "?")} for f in model.features_],
             "estimators": {
-                "classifier": "StandardScaler + HistGradientBoostingClassifier("
-                f"max_iter={model.max_iter}, learning_rate={model.learning_rate}, "
-                f"max_leaf_nodes={model.max_leaf_nodes})",
+                "estimator": _estimator(model),
+                "classifier": _classifier_text(model),
                 "calibration": f"temperature scaling on a held-out {model.calibration_fraction:.0%} split",
                 "severity": {
                     "crack_length_m": model.crack_regressor_ is not None,
                     "wear_cycles_log10": model.wear_regressor_ is not None,
                 },
-                "ood": "smallest Ledoit-Wolf Mahalanobis distance to a state, on standardised features",
+                "ood": "smallest Ledoit-Wolf Mahalanobis distance to a state, on standardised "
+                + ("signed-log features" if _estimator(model) == "logistic" else "features"),
             },
             "ood_threshold": model.ood_threshold_,
             "ood_quantile": model.ood_quantile,

@@ -94,7 +94,7 @@ class AssetBaseline:
         commissioning dataset's healthy rows (``table``: :class:`service.models.training.DatasetTable`) for
         the novelty detector."""
         import simcore
-        from service.datasets import QUANTITY_CHANNELS
+        from service.datasets.spec import QUANTITY_CHANNELS
         from service.scenarios import ScenarioInputs, base_scenario, build_scenario
 
         base = base_scenario(asset.preset, gear=dict(asset.gear), model=dict(asset.model))

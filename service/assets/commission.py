@@ -36,8 +36,8 @@ from typing import Any
 
 import numpy as np
 
-from service.datasets import QUANTITY_CHANNELS, DatasetSpec
-from service.datasets.spec import check_limits
+from service.datasets import DatasetSpec
+from service.datasets.spec import QUANTITY_CHANNELS, check_limits
 from service.exceptions import InvalidInput, InvalidSpec
 
 from .spec import AssetSpec
@@ -274,7 +274,7 @@ def run_commissioning(
             tmp,
             {
                 "envelope": envelope.to_dict(),
-                "features_used": list(card.get("model", {}).get("features") or table.feature_names),
+                "features_used": [f["name"] for f in card.get("features", [])],
                 "baseline_relative": bool(asset.baseline_relative),
                 "baseline": baseline.describe(),
                 "asset": {"id": asset_id, "commission_job_id": job.id, "record_s": asset.sensor.record_s},

@@ -192,6 +192,10 @@ def training_runner(settings, registry) -> Runner:
         from service.models.training import train
 
         spec = job.spec
+        if "recording_ids" in spec:  # a model of labelled recordings (POST /v1/models with recording_ids)
+            from service.models.recordings import run_recordings_training
+
+            return run_recordings_training(job, ctx, settings, registry)
         dataset_id = spec["dataset_id"]
         dataset = ctx.store.get(dataset_id, "dataset")
         if dataset.state != "succeeded":

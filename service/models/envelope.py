@@ -71,18 +71,18 @@ class Envelope:
     @classmethod
     def from_card(cls, card: Mapping[str, Any]) -> Envelope:
         """The envelope a model card states (``envelope``), or the one its training dataset implies."""
-        model = card.get("model") or {}
         explicit = card.get("envelope")
         if isinstance(explicit, Mapping):
             src = explicit
         else:
             src = ((card.get("training_data") or {}).get("dataset") or {}).get("ranges") or {}
+            src = {**src, "quantity": card.get("quantity"), "unit": card.get("unit")}
+        text = {k: src.get(k) if isinstance(src.get(k), str) else None for k in ("quantity", "unit")}
         return cls(
             speed_rpm=_range(src.get("speed_rpm")),
             torque_nm=_range(src.get("torque_nm")),
             sample_rate_hz=_range(src.get("sample_rate_hz")),
-            quantity=(explicit or {}).get("quantity") if isinstance(explicit, Mapping) else model.get("quantity"),
-            unit=(explicit or {}).get("unit") if isinstance(explicit, Mapping) else model.get("unit"),
+            **text,
         )
 
     def to_dict(self) -> dict[str, Any]:

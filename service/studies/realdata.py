@@ -1,4 +1,4 @@
-"""Real recordings check: the SpectraQuest gearbox fault data through import, features and two models.
+"""Real recordings check: the SpectraQuest gearbox fault data through the public training and diagnosis path.
 
 Run (``DATA_DIR`` is a folder with the public SpectraQuest gearbox fault data, the ``h30hz*.csv.gz`` and
 ``b30hz*.csv.gz`` files)::
@@ -7,19 +7,25 @@ Run (``DATA_DIR`` is a folder with the public SpectraQuest gearbox fault data, t
 
 :func:`run_realdata` does the same from Python.
 
-What it does:
+What it does, through the same functions as ``gearcm import --label``, ``gearcm train --recordings`` and the
+service's diagnosis:
 
-1. Imports every ``h30hz{L}.csv.gz`` (healthy) and ``b30hz{L}.csv.gz`` (broken tooth) with
-   :func:`service.recording.import_csv` into ``OUT/recordings/*.mcap`` (4 accelerometer channels a1..a4). The
-   sources state neither the sampling rate nor the unit: the rate is a parameter (``--sample-rate-hz``,
-   20 kHz by default, an assumption), the unit is recorded as ``unknown``.
-2. Cuts every channel into non-overlapping windows (``--window-s``) read back from the MCAP files and computes
-   the condition features of each window. The TSA-based features also need the shaft speed and the tooth
-   count: the nominal 30 Hz of the file names, and ``--teeth`` (55, the paper's pinion; the real gearbox's
-   tooth counts are not given), so only the time-domain features are free of assumptions.
-3. Trains a healthy-vs-broken classifier (standardised features of the 4 channels of a window, logistic
-   regression) and tests it on other files only: train on loads 0, 10, 20 % and test on 30, 40 %, and
-   leave-one-load-out. Windows of one file never land on both sides.
+1. Imports every ``h30hz{L}.csv.gz`` (label ``healthy``) and ``b30hz{L}.csv.gz`` (label ``broken``, which the
+   training maps to the state ``cracked``) with :func:`service.recording.import_csv` into
+   ``OUT/recordings/*.mcap`` (4 accelerometer channels a1..a4). The sources state neither the sampling rate nor
+   the unit: the rate is a parameter (``--sample-rate-hz``, 20 kHz by default, an assumption), the unit is
+   recorded as ``unknown``. The time-domain features and their ratios do not depend on the rate; the window
+   length in samples, and the TSA features, do.
+2. Supervised across loads: for every way of choosing two of the five loads, trains with
+   :func:`service.models.recordings.train_from_recordings` on the recordings of those two loads (one model per
+   channel and feature set, logistic regression) and diagnoses every window of the other three loads with the
+   model's ``diagnose``. The public path trains one channel per model; the 4 channels are combined afterwards,
+   by averaging the per-channel probabilities, and by choosing the channel whose model card shows the best
+   held-out result (by recording, within the two training loads: no test data involved). Splits are by file,
+   never by window. The older splits (train 0/10/20 %, test 30/40 %; leave one load out) are reported too.
+3. Zero-shot: a :class:`classifier.NoveltyDetector` on the time-domain features of the healthy windows of loads
+   0-20 % tests every window of loads 30-40 % (healthy must stay unflagged, broken must be flagged), and the
+   other way round; balanced accuracy, and which features moved (z-scores) for the broken windows.
 4. Runs the synthetic-trained model (acceleration features, ``realdata_synthetic.toml`` of the specs folder,
    ``--specs``, by default ``examples/specs`` of the current directory; trained here unless
    ``--synthetic-model`` is given) on every window and reports its predictions and its out-of-distribution
@@ -31,6 +37,7 @@ The project's tests do not use this folder (a user's machine will not have it).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import math
 import re
@@ -39,27 +46,35 @@ from pathlib import Path
 
 import numpy as np
 
-from classifier import CLASSIC_FEATURES
-from service.exceptions import InputNotFound
+from classifier import CLASSIC_FEATURES, NOVELTY_FEATURES, TIME_FEATURES
+from service.exceptions import InputNotFound, InvalidInput
 
 __all__ = [
     "import_recordings",
-    "window_features",
-    "real_split_results",
+    "read_windows",
+    "supervised_results",
+    "zero_shot_results",
     "synthetic_model_results",
     "run_realdata",
 ]
 
 CHANNELS = ("a1", "a2", "a3", "a4")
-TIME_FEATURES = ("rms", "kurtosis", "peak_to_peak", "crest_factor")
+LOADS = (0, 10, 20, 30, 40)
+#: Feature sets of the supervised models (:data:`service.models.recordings.RECORDING_FEATURE_SETS`).
+SETS = ("time", "all")
+#: The state the training gives each label (service.models.recordings.LABEL_STATES).
+STATE = {"healthy": "normal", "broken": "cracked"}
 _FILE = re.compile(r"^([hb])30hz(\d+)\.csv\.gz$")
 #: The spec of the synthetic training set, in the specs folder (``--specs``).
 SYNTHETIC_SPEC = "realdata_synthetic.toml"
+#: Zero-shot directions: healthy baseline loads -> test loads.
+DIRECTIONS = (((0, 10, 20), (30, 40)), ((30, 40), (0, 10, 20)))
+JOINT = "a1-a4"
 
 
 def import_recordings(data: Path, out: Path, sample_rate_hz: float) -> list[dict]:
-    """Import every SpectraQuest CSV of ``data`` into ``out/recordings``; returns one record per file."""
-    from service.recording import import_csv
+    """Import every SpectraQuest CSV of ``data`` into ``out/recordings`` with its label; one record per file."""
+    from service.recording import RecordingReader, import_csv
 
     if not data.is_dir():
         raise InputNotFound(f"{data}: no such data folder (--data)")
@@ -73,7 +88,14 @@ def import_recordings(data: Path, out: Path, sample_rate_hz: float) -> list[dict
         label = "healthy" if m.group(1) == "h" else "broken"
         load = int(m.group(2))
         target = rec_dir / f"{label}_load{load:02d}.mcap"
-        if not target.exists():
+        rate = None
+        if target.exists():
+            with RecordingReader(target) as r:
+                ch = r.channels()[0]
+                n, rate = ch.n_samples, ch.sample_rate_hz
+        if rate == sample_rate_hz:
+            info = {"channels": list(CHANNELS), "n_samples": n, "duration_s": n / sample_rate_hz}
+        else:  # new, or imported at another assumed rate
             info = import_csv(
                 path,
                 target,
@@ -83,94 +105,199 @@ def import_recordings(data: Path, out: Path, sample_rate_hz: float) -> list[dict
                 unit="unknown",
                 label=label,
             )
-        else:
-            from service.recording import RecordingReader
-
-            with RecordingReader(target) as r:
-                n = r.channels()[0].n_samples
-            info = {"channels": list(CHANNELS), "n_samples": n, "duration_s": n / sample_rate_hz}
         files.append({"file": path.name, "mcap": str(target), "label": label, "load": load, **info})
     if not files:
         raise InputNotFound(f"{data}: no h30hz*.csv.gz / b30hz*.csv.gz files (--data)")
     return files
 
 
-def window_features(files: list[dict], window_s: float, shaft_hz: float, teeth: int) -> list[dict]:
-    """Features of every window of every channel of every file (read back from the MCAP recordings)."""
-    from classifier import extract_features
-    from service.recording import RecordingReader
+def read_windows(files: list[dict], window_s: float, shaft_hz: float, teeth: int, sets=SETS) -> dict:
+    """Features of every window of every channel of every file, per feature set, read back from the MCAP files
+    with :func:`service.models.recordings.read_recording`: ``{(file, channel, set): RecordingWindows}``."""
+    from service.models.recordings import read_recording
 
-    rows = []
+    out = {}
     for f in files:
-        with RecordingReader(f["mcap"]) as reader:
-            per_channel = {c: list(reader.iter_windows(c, window_s)) for c in CHANNELS}
-            rate = reader.channels()[0].sample_rate_hz
-        n = min(len(v) for v in per_channel.values())
-        for k in range(n):
-            row = {
-                "file": f["file"],
-                "label": f["label"],
-                "load": f["load"],
-                "window": k,
-                "start_time_ns": per_channel[CHANNELS[0]][k][0],
-            }
-            for c in CHANNELS:
-                feats = extract_features(per_channel[c][k][1], rate, shaft_hz=shaft_hz, teeth=teeth)
-                row.update({f"{c}.{name}": v for name, v in feats.items()})
-            rows.append(row)
-    return rows
-
-
-def _matrix(rows: list[dict], names: tuple[str, ...]) -> np.ndarray:
-    return np.array([[r[f"{c}.{n}"] for c in CHANNELS for n in names] for r in rows], dtype=np.float64)
-
-
-def _signed_log(X: np.ndarray) -> np.ndarray:
-    """sign(x)·log(1 + |x|): tames the heavy tails of the moment features (M6A, M8A) for a linear model."""
-    return np.sign(X) * np.log1p(np.abs(X))
-
-
-def _fit_predict(rows_train, rows_test, names) -> tuple[float, list[list[int]]]:
-    from sklearn.linear_model import LogisticRegression
-    from sklearn.metrics import confusion_matrix
-    from sklearn.pipeline import make_pipeline
-    from sklearn.preprocessing import StandardScaler
-
-    X, Xt = _matrix(rows_train, names), _matrix(rows_test, names)
-    y = np.array([r["label"] for r in rows_train])
-    yt = np.array([r["label"] for r in rows_test])
-    clf = make_pipeline(StandardScaler(), LogisticRegression(C=0.1, max_iter=5000)).fit(_signed_log(X), y)
-    pred = clf.predict(_signed_log(Xt))
-    return float(np.mean(pred == yt)), confusion_matrix(yt, pred, labels=["healthy", "broken"]).tolist()
-
-
-def real_split_results(rows: list[dict], feature_sets: dict[str, tuple[str, ...]]) -> dict:
-    """Held-out accuracy of the healthy-vs-broken model, split by file (load), never by window."""
-    loads = sorted({r["load"] for r in rows})
-    out: dict = {}
-    for set_name, names in feature_sets.items():
-        train = [r for r in rows if r["load"] in (0, 10, 20)]
-        test = [r for r in rows if r["load"] in (30, 40)]
-        acc, cm = _fit_predict(train, test, names)
-        lolo = {}
-        for load in loads:
-            a, c = _fit_predict(
-                [r for r in rows if r["load"] != load], [r for r in rows if r["load"] == load], names
-            )
-            lolo[str(load)] = {"accuracy": a, "confusion_matrix": c}
-        out[set_name] = {
-            "train_0_10_20_test_30_40": {
-                "accuracy": acc,
-                "confusion_matrix": cm,
-                "train_windows": len(train),
-                "test_windows": len(test),
-            },
-            "leave_one_load_out": lolo,
-            "leave_one_load_out_mean": float(np.mean([v["accuracy"] for v in lolo.values()])),
-        }
+        for c in CHANNELS:
+            for fs in sets:
+                out[(f["file"], c, fs)] = read_recording(
+                    f["mcap"], channel=c, window_s=window_s, features=fs, shaft_hz=shaft_hz, teeth=teeth
+                )
     return out
 
 
+# ------------------------------------------------------------------------------------------------ supervised
+def _splits() -> list[tuple[str, tuple[int, ...], tuple[int, ...], str]]:
+    """(name, train loads, test loads, group) of every split: the 10 two-load splits, then the older ones."""
+    out = []
+    for train in itertools.combinations(LOADS, 2):
+        test = tuple(v for v in LOADS if v not in train)
+        out.append((f"train {train[0]}/{train[1]}", train, test, "two_loads"))
+    out.append(("train 0/10/20", (0, 10, 20), (30, 40), "0_10_20"))
+    for load in LOADS:
+        out.append((f"test {load}", tuple(v for v in LOADS if v != load), (load,), "leave_one_load_out"))
+    return out
+
+
+def _diagnose(model, rec) -> tuple[np.ndarray, np.ndarray]:
+    """Probabilities (normal, cracked) and the reported state of every window, through ``model.diagnose``."""
+    proba, reported = [], []
+    for row in rec.X:
+        d = model.diagnose(dict(zip(rec.feature_names, row, strict=True)), rec.quantity)
+        proba.append([d.probabilities.get("normal", 0.0), d.probabilities.get("cracked", 0.0)])
+        reported.append(d.state)
+    return np.array(proba), np.array(reported)
+
+
+def _split_result(files, windows, fs: str, train_loads, test_loads, folder: Path, a) -> dict:
+    """One split, one feature set: a model per channel; their test results, the soft vote, the chosen one."""
+    from service.models.recordings import train_from_recordings
+    from service.models.training import load_model_dir
+
+    train = [f for f in files if f["load"] in train_loads]
+    test = [f for f in files if f["load"] in test_loads]
+    truth = np.concatenate([np.full(windows[(f["file"], "a1", fs)].n_windows, STATE[f["label"]]) for f in test])
+    per_channel, probas = {}, []
+    for c in CHANNELS:
+        model_dir = folder / f"{fs}-{c}"
+        card = train_from_recordings(
+            [f["mcap"] for f in train],
+            model_dir,
+            channel=c,
+            window_s=a.window_s,
+            features=fs,
+            estimator="logistic",
+            shaft_hz=a.shaft_hz,
+            teeth=a.teeth,
+        )
+        model = load_model_dir(model_dir)
+        results = [_diagnose(model, windows[(f["file"], c, fs)]) for f in test]
+        proba = np.vstack([p for p, _ in results])
+        reported = np.concatenate([r for _, r in results])
+        pred = np.where(proba[:, 1] > proba[:, 0], "cracked", "normal")
+        held = card["metrics_held_out"]
+        per_channel[c] = {
+            "accuracy": float(np.mean(pred == truth)),
+            "reported_accuracy": float(np.mean(reported == truth)),
+            "unknown_fraction": float(np.mean(reported == "unknown")),
+            "held_out_accuracy": held.get("accuracy"),
+            "held_out_log_loss": held.get("log_loss"),
+        }
+        probas.append(proba)
+    mean = np.mean(probas, axis=0)
+    vote = np.where(mean[:, 1] > mean[:, 0], "cracked", "normal")
+    ranked = sorted(
+        CHANNELS,
+        key=lambda c: (-(per_channel[c]["held_out_accuracy"] or 0.0), per_channel[c]["held_out_log_loss"] or math.inf),
+    )
+    chosen = ranked[0]
+    return {
+        "train_loads": list(train_loads),
+        "test_loads": list(test_loads),
+        "test_windows": int(truth.shape[0]),
+        "train_windows": int(sum(windows[(f["file"], "a1", fs)].n_windows for f in train)),
+        "channels": per_channel,
+        "soft_vote": {"accuracy": float(np.mean(vote == truth))},
+        "chosen": {"channel": chosen, "accuracy": per_channel[chosen]["accuracy"]},
+    }
+
+
+def _summary(splits: dict, key) -> dict:
+    values = [key(s) for s in splits.values()]
+    return {"min": float(min(values)), "mean": float(np.mean(values)), "max": float(max(values))}
+
+
+def supervised_results(files: list[dict], windows: dict, out: Path, a, sets=SETS) -> dict:
+    """Every split of :func:`_splits`, each feature set, through ``train_from_recordings`` and ``diagnose``.
+
+    Returns ``{set: {"splits": {group: {name: split result}}, "two_loads_summary": {model: min/mean/max}}}``.
+    """
+    results: dict = {}
+    for fs in sets:
+        groups: dict = {}
+        for name, train, test, group in _splits():
+            folder = out / "models" / name.replace(" ", "-").replace("/", "-")
+            groups.setdefault(group, {})[name] = _split_result(files, windows, fs, train, test, folder, a)
+        two = groups["two_loads"]
+        summary = {c: _summary(two, lambda s, c=c: s["channels"][c]["accuracy"]) for c in CHANNELS}
+        summary["soft vote"] = _summary(two, lambda s: s["soft_vote"]["accuracy"])
+        summary["chosen channel"] = _summary(two, lambda s: s["chosen"]["accuracy"])
+        unknown = {c: float(np.mean([s["channels"][c]["unknown_fraction"] for s in two.values()])) for c in CHANNELS}
+        results[fs] = {"splits": groups, "two_loads_summary": summary, "two_loads_unknown_fraction": unknown}
+    return results
+
+
+def _compat(sup: dict) -> dict:
+    """The older summary (``results["real"]``, printed by ``gearcm study realdata``): per feature set and channel,
+    train 0/10/20 -> test 30/40 and the leave-one-load-out mean."""
+    out = {}
+    for fs, r in sup.items():
+        for c in CHANNELS:
+            old = next(iter(r["splits"]["0_10_20"].values()))
+            lolo = r["splits"]["leave_one_load_out"]
+            out[f"{fs} features, channel {c}"] = {
+                "train_0_10_20_test_30_40": {"accuracy": old["channels"][c]["accuracy"]},
+                "leave_one_load_out_mean": float(np.mean([s["channels"][c]["accuracy"] for s in lolo.values()])),
+            }
+    return out
+
+
+# ------------------------------------------------------------------------------------------------- zero-shot
+def _time_rows(files, windows, channels) -> tuple[list[dict], list[dict]]:
+    """Per window of every file: a row of the time features of ``channels`` (prefixed when several), and its
+    file record."""
+    rows, meta = [], []
+    for f in files:
+        recs = [windows[(f["file"], c, "time")] for c in channels]
+        n = min(r.n_windows for r in recs)
+        for k in range(n):
+            row = {}
+            for c, r in zip(channels, recs, strict=True):
+                prefix = f"{c}." if len(channels) > 1 else ""
+                row.update({prefix + name: float(v) for name, v in zip(r.feature_names, r.X[k], strict=True)})
+            rows.append(row)
+            meta.append(f)
+    return rows, meta
+
+
+def zero_shot_results(files: list[dict], windows: dict) -> dict:
+    """The novelty detector on healthy windows of some loads, tested on every window of the others."""
+    from classifier import NoveltyDetector
+
+    out: dict = {}
+    for base, test in DIRECTIONS:
+        key = f"healthy {'/'.join(map(str, base))} -> test {'/'.join(map(str, test))}"
+        entry: dict = {}
+        for config in (*CHANNELS, JOINT):
+            channels = CHANNELS if config == JOINT else (config,)
+            features = [(f"{c}." if len(channels) > 1 else "") + n for c in channels for n in NOVELTY_FEATURES]
+            healthy, _ = _time_rows([f for f in files if f["label"] == "healthy" and f["load"] in base], windows,
+                                    channels)  # fmt: skip
+            det = NoveltyDetector(features).fit(healthy)
+            rows, meta = _time_rows([f for f in files if f["load"] in test], windows, channels)
+            novelties = [det.score(r) for r in rows]
+            changed = np.array([n.changed for n in novelties])
+            broken = np.array([m["label"] == "broken" for m in meta])
+            names = np.array([m["file"] for m in meta])
+            z = np.array([[n.contributions[f] for f in features] for n in novelties])
+            tpr, tnr = float(np.mean(changed[broken])), float(np.mean(~changed[~broken]))
+            entry[config] = {
+                "baseline_windows": len(healthy),
+                "test_windows": len(rows),
+                "threshold": det.threshold_,
+                "shrinkage": det.shrinkage_,
+                "broken_flagged": tpr,
+                "healthy_kept": tnr,
+                "balanced_accuracy": 0.5 * (tpr + tnr),
+                "flagged_per_file": {str(n): float(np.mean(changed[names == n])) for n in np.unique(names)},
+                "median_z_broken": {f: float(v) for f, v in zip(features, np.median(z[broken], axis=0), strict=True)},
+                "median_z_healthy": {f: float(v) for f, v in zip(features, np.median(z[~broken], axis=0), strict=True)},
+            }
+        out[key] = entry
+    return out
+
+
+# ----------------------------------------------------------------------------------------- synthetic model
 def _synthetic_spec(specs_dir: Path) -> Path:
     """The synthetic training spec of ``specs_dir``; a missing folder or file names the ``--specs`` option."""
     if not specs_dir.is_dir():
@@ -204,7 +331,13 @@ SYNTHETIC_VARIANTS: dict[str, tuple[str, ...] | None] = {
 }
 
 
-def synthetic_model_results(rows: list[dict], model_dir: Path, out: Path) -> dict:
+def _all_rows(files, windows, label) -> np.ndarray:
+    """The all-features rows of every window of every channel of the files with ``label``."""
+    recs = [windows[(f["file"], c, "all")] for f in files if f["label"] == label for c in CHANNELS]
+    return recs[0].feature_names, np.vstack([r.X for r in recs])
+
+
+def synthetic_model_results(files: list[dict], windows: dict, model_dir: Path, out: Path) -> dict:
     """What synthetic-trained acceleration models say about every real window (each channel separately).
 
     The trained model uses all features; two more are fitted here on the same synthetic table with fewer
@@ -236,8 +369,8 @@ def synthetic_model_results(rows: list[dict], model_dir: Path, out: Path) -> dic
             mu = syn.mean(axis=0)
             sd = syn.std(axis=0)
         for label in ("healthy", "broken"):
-            sel = [r for r in rows if r["label"] == label]
-            X = np.array([[r[f"{c}.{f}"] for f in m.columns_] for r in sel for c in CHANNELS])
+            names, rows = _all_rows(files, windows, label)
+            X = np.column_stack([rows[:, names.index(f)] for f in m.columns_])
             pred = m.predict(X)
             score = m.ood_score(X)
             entry[label] = {
@@ -247,23 +380,21 @@ def synthetic_model_results(rows: list[dict], model_dir: Path, out: Path) -> dic
                 "ood_score_median": float(np.median(score)),
             }
             if data is not None:  # which features sit furthest from the synthetic distribution
-                z = np.median(np.abs((X - mu) / np.where(sd > 0, sd, 1.0)), axis=0)
+                zs = np.median(np.abs((X - mu) / np.where(sd > 0, sd, 1.0)), axis=0)
                 used = [m.columns_.index(f) for f in m.features_]
-                top = sorted(used, key=lambda k: -z[k])[:3]
-                entry[label]["furthest_features"] = {m.columns_[k]: float(z[k]) for k in top}
+                top = sorted(used, key=lambda k: -zs[k])[:3]
+                entry[label]["furthest_features"] = {m.columns_[k]: float(zs[k]) for k in top}
         results[name] = entry
     return results
 
 
-def _label_medians(rows: list[dict], out: Path) -> dict:
+def _label_medians(files, windows, out: Path) -> dict:
     """Median time-domain features per real label (all channels and windows) and per synthetic state."""
-    med = {
-        f"real {label}": {
-            f: float(np.median([r[f"{c}.{f}"] for r in rows if r["label"] == label for c in CHANNELS]))
-            for f in TIME_FEATURES
-        }
-        for label in ("healthy", "broken")
-    }
+    med = {}
+    for label in ("healthy", "broken"):
+        recs = [windows[(f["file"], c, "time")] for f in files if f["label"] == label for c in CHANNELS]
+        X = np.vstack([r.X for r in recs])
+        med[f"real {label}"] = {n: float(np.median(X[:, k])) for k, n in enumerate(recs[0].feature_names)}
     if (out / "synthetic" / "features.parquet").exists():
         from service.models.training import load_dataset
 
@@ -274,6 +405,7 @@ def _label_medians(rows: list[dict], out: Path) -> dict:
     return med
 
 
+# ------------------------------------------------------------------------------------------------- report
 @dataclasses.dataclass(frozen=True)
 class _Settings:
     """The settings of one run, as the report states them."""
@@ -296,75 +428,127 @@ def _command(args: _Settings) -> str:
     )
 
 
-def _markdown(args: _Settings, files, rows, real, syn, elapsed) -> str:
+def _pct(v: float) -> str:
+    return f"{v:.3f}"
+
+
+def _md_supervised(sup: dict) -> list[str]:
     lines = [
-        "# Real recordings: SpectraQuest gearbox fault data",
+        "## 1. Supervised across loads: trained on two loads, tested on the other three",
         "",
-        "Written by `gearcm study realdata` (do not edit by hand); reproduce with",
+        "`train_from_recordings` (the function behind `gearcm train --recordings` and `POST /v1/models` with",
+        "`recording_ids`) on the recordings of two loads, one model per channel, logistic regression",
+        '(`estimator="logistic"`: signed log, standardisation, L2-regularised multinomial logistic regression,',
+        "temperature-calibrated); every window of the other three loads diagnosed with the model's `diagnose`.",
+        "All 10 ways of choosing the two training loads; the accuracy is over the test windows (predicted state",
+        "against the label: healthy -> normal, broken -> cracked). The public path trains a model on one channel;",
+        "two ways to use all four: the *soft vote* averages the four models' probabilities, the *chosen channel*",
+        "is the one whose model card shows the best held-out result (by recording, within the two training",
+        "loads: 2-fold, one healthy and one broken recording per fold; ties broken by the held-out log-loss), so",
+        "no test data decides it.",
         "",
-        "```",
-        _command(args),
-        "```",
-        "",
-        f"Run time {elapsed:.0f} s. Data: `DATA_DIR`, a folder with the public SpectraQuest gearbox fault",
-        "data (`h30hz*.csv.gz` healthy, `b30hz*.csv.gz` broken tooth; see its README: measured on the",
-        "SpectraQuest Gearbox Fault Diagnostics Simulator, healthy and broken-tooth gear, nominal shaft",
-        "speed 30 Hz, loads 0–40 %).",
-        "",
-        "## Assumptions (the sources state neither)",
-        "",
-        f"- Sampling rate **{args.sample_rate_hz:g} Hz** (assumed; `--sample-rate-hz`). Every duration",
-        "  below, and the angular resampling of the TSA features, scale with it.",
-        "- Unit: unknown (recorded as `unknown`). Features in signal units (RMS, peak-to-peak, sideband",
-        "  RMS) are therefore on an arbitrary scale; the others are dimensionless.",
-        f"- Shaft speed {args.shaft_hz:g} Hz (nominal, from the file names; no tachometer) and {args.teeth}",
-        "  teeth (the paper's pinion; the real tooth counts are not given) for the TSA features. Wrong",
-        "  values put the mesh orders in the wrong place, so the TSA features of the real data carry little",
-        "  physical meaning; the time-domain features (RMS, kurtosis, peak-to-peak, crest factor) need none",
-        "  of these assumptions.",
-        "",
-        "## Files and windows",
-        "",
-        "| file | label | load (%) | rows | duration at the assumed rate (s) | windows |",
-        "|---|---|---|---|---|---|",
     ]
-    for f in files:
-        n = sum(1 for r in rows if r["file"] == f["file"])
-        lines.append(
-            f"| {f['file']} | {f['label']} | {f['load']} | {f['n_samples']} | {f['duration_s']:.2f} | {n} |"
-        )
+    models = (*CHANNELS, "soft vote", "chosen channel")
+    for fs, r in sup.items():
+        two = r["splits"]["two_loads"]
+        first = next(iter(two.values()))
+        label = "all 25 features" if fs == "all" else "time-domain features (rms, kurtosis, peak-to-peak, crest factor)"
+        lines += [
+            f"### {label}",
+            "",
+            "| model | min over the 10 splits | mean | " + " | ".join(two) + " |",
+            "|---|---|---|" + "---|" * len(two),
+        ]
+        for mdl in models:
+            if mdl in CHANNELS:
+                per = [s["channels"][mdl]["accuracy"] for s in two.values()]
+            elif mdl == "soft vote":
+                per = [s["soft_vote"]["accuracy"] for s in two.values()]
+            else:
+                per = [s["chosen"]["accuracy"] for s in two.values()]
+            s_ = r["two_loads_summary"][mdl]
+            cells = " | ".join(f"{v:.2f}" for v in per)
+            lines.append(f"| {mdl} | {_pct(s_['min'])} | {_pct(s_['mean'])} | {cells} |")
+        chosen = [s["chosen"]["channel"] for s in two.values()]
+        lines += [
+            "",
+            f"Test windows per split: {min(s['test_windows'] for s in two.values())}–"
+            f"{max(s['test_windows'] for s in two.values())} (train {first['train_windows']}–"
+            f"{max(s['train_windows'] for s in two.values())}). Chosen channel per split: {', '.join(chosen)}.",
+            "Share of test windows the models report as `unknown` (out of distribution; the accuracy above uses",
+            "the most probable state): "
+            + ", ".join(f"{c} {v:.0%}" for c, v in r["two_loads_unknown_fraction"].items())
+            + ".",
+            "",
+        ]
+        old = next(iter(r["splits"]["0_10_20"].values()))
+        lolo = r["splits"]["leave_one_load_out"]
+        lines += [
+            "Older splits (more training loads): "
+            + "; ".join(
+                f"{c}: train 0/10/20 -> 30/40 {old['channels'][c]['accuracy']:.3f}, leave one load out "
+                + ", ".join(f"{s['test_loads'][0]} % {s['channels'][c]['accuracy']:.2f}" for s in lolo.values())
+                for c in CHANNELS
+            )
+            + ".",
+            "",
+        ]
+    return lines
+
+
+def _md_zero_shot(zs: dict) -> list[str]:
+    first = next(iter(zs.values()))
+    lines = [
+        "## 2. Zero-shot: healthy baseline of some loads, novelty at the others",
+        "",
+        "`classifier.NoveltyDetector` with its defaults: Ledoit-Wolf Mahalanobis distance on log RMS, kurtosis,",
+        "log peak-to-peak and crest factor of the healthy windows of the baseline loads; threshold the 0.999",
+        f"chi-square quantile (sqrt; 4 degrees of freedom: {first['a1']['threshold']:.3g}; 16 for the joint",
+        f"detector on all 4 channels, {JOINT}: {first[JOINT]['threshold']:.3g}).",
+        "A test window is flagged when its distance is above it. Broken flagged = sensitivity, healthy kept =",
+        "specificity, balanced accuracy their mean.",
+        "",
+        "| baseline -> test | channel | baseline windows | test windows | broken flagged | healthy kept "
+        "| balanced accuracy |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for key, entry in zs.items():
+        for config, e in entry.items():
+            lines.append(
+                f"| {key} | {config} | {e['baseline_windows']} | {e['test_windows']} | {e['broken_flagged']:.3f} | "
+                f"{e['healthy_kept']:.3f} | {e['balanced_accuracy']:.3f} |"
+            )
     lines += [
         "",
-        f"Windows of {args.window_s:g} s without overlap, read back from the imported MCAP recordings;",
-        "one row per window holds the features of all 4 channels.",
+        "What moved (median z-score of the test windows against the healthy baseline: (value − baseline mean) /",
+        "baseline standard deviation, log for RMS and peak-to-peak), channel a1:",
         "",
-        "## 1. Healthy vs broken, trained on real data, tested on other files",
-        "",
-        "Logistic regression on standardised (signed log) features of the 4 channels. Splits are by",
-        "file (load level): windows of one recording are strongly correlated, so a split by window would",
-        "mostly measure memory.",
-        "",
-        "| features | train 0/10/20 %, test 30/40 % | leave one load out (mean) | per held-out load |",
-        "|---|---|---|---|",
+        "| baseline -> test | windows | " + " | ".join(NOVELTY_FEATURES) + " |",
+        "|---|---|" + "---|" * len(NOVELTY_FEATURES),
     ]
-    for name, r in real.items():
-        per = ", ".join(f"{k} %: {v['accuracy']:.2f}" for k, v in r["leave_one_load_out"].items())
-        lines.append(
-            f"| {name} | {r['train_0_10_20_test_30_40']['accuracy']:.3f} | "
-            f"{r['leave_one_load_out_mean']:.3f} | {per} |"
-        )
-    first = next(iter(real.values()))["train_0_10_20_test_30_40"]
-    lines += [
-        "",
-        f"Test windows: {first['test_windows']} (train {first['train_windows']}). Chance level is 0.5.",
-        "",
-        "## 2. The synthetic-trained model on the real windows",
+    for key, entry in zs.items():
+        e = entry["a1"]
+        for which, label in (("median_z_broken", "broken"), ("median_z_healthy", "healthy")):
+            lines.append(f"| {key} | {label} | " + " | ".join(f"{e[which][f]:+.1f}" for f in NOVELTY_FEATURES) + " |")
+    lines += ["", "Share of windows flagged per test file, channel a1:", ""]
+    for key, entry in zs.items():
+        per = entry["a1"]["flagged_per_file"]
+        lines.append(f"- {key}: " + ", ".join(f"{f} {v:.0%}" for f, v in sorted(per.items())))
+    lines.append("")
+    return lines
+
+
+def _md_synthetic(syn: dict, files, windows, out: Path) -> list[str]:
+    lines = [
+        "## 3. The synthetic-trained model on the real windows",
         "",
         "The acceleration model trained on simulated signals of the paper's gear pair at 1700–1900 r/min",
         "(`examples/specs/realdata_synthetic.toml`), applied to every channel of every window. The",
         "real classes are healthy and broken tooth; the model knows normal, cracked, worn and compound.",
         "",
     ]
+    if "skipped" in syn:
+        return [*lines, f"Not run: {syn['skipped']}", ""]
     for name in [k for k in SYNTHETIC_VARIANTS if k in syn]:
         v = syn[name]
         lines += [
@@ -388,7 +572,7 @@ def _markdown(args: _Settings, files, rows, real, syn, elapsed) -> str:
             f"{v.get('synthetic_ood_fraction', math.nan):.1%}.",
             "",
         ]
-    med = _label_medians(rows, args.out)
+    med = _label_medians(files, windows, out)
     lines += [
         "Median time-domain features: real windows (all channels) and synthetic signals (m/s², per state):",
         "",
@@ -397,32 +581,120 @@ def _markdown(args: _Settings, files, rows, real, syn, elapsed) -> str:
         *(f"| {lab} | " + " | ".join(f"{med[lab][f]:.3g}" for f in TIME_FEATURES) + " |" for lab in med),
         "",
     ]
-    lines += REAL_DISCUSSION
+    return lines
+
+
+def _markdown(args: _Settings, files, windows, sup, zs, syn, elapsed) -> str:
+    lines = [
+        "# Real recordings: SpectraQuest gearbox fault data",
+        "",
+        "Written by `gearcm study realdata` (do not edit by hand); reproduce with",
+        "",
+        "```",
+        _command(args),
+        "```",
+        "",
+        f"Run time {elapsed:.0f} s. Data: `DATA_DIR`, a folder with the public SpectraQuest gearbox fault",
+        "data (`h30hz*.csv.gz` healthy, `b30hz*.csv.gz` broken tooth; see its README: measured on the",
+        "SpectraQuest Gearbox Fault Diagnostics Simulator, healthy and broken-tooth gear, nominal shaft",
+        "speed 30 Hz, loads 0–40 %).",
+        "",
+        "## Assumptions (the sources state neither)",
+        "",
+        f"- Sampling rate **{args.sample_rate_hz:g} Hz** (assumed; `--sample-rate-hz`). The time-domain features",
+        "  (RMS, kurtosis, peak-to-peak, crest factor) of a window and their ratios do not depend on it; the",
+        f"  window length in samples does ({args.window_s:g} s = {round(args.window_s * args.sample_rate_hz)} "
+        "samples here), and so does the angular resampling of the TSA features.",
+        "- Unit: unknown (recorded as `unknown`). Features in signal units (RMS, peak-to-peak, sideband",
+        "  RMS) are therefore on an arbitrary scale; the others are dimensionless.",
+        f"- Shaft speed {args.shaft_hz:g} Hz (nominal, from the file names; no tachometer) and {args.teeth}",
+        "  teeth (the paper's pinion; the real tooth counts are not given) for the TSA features. Wrong",
+        "  values put the mesh orders in the wrong place, so the TSA features of the real data carry little",
+        "  physical meaning; the time-domain features need none of these assumptions.",
+        "",
+        "## Files and windows",
+        "",
+        "| file | label | load (%) | rows | duration at the assumed rate (s) | windows |",
+        "|---|---|---|---|---|---|",
+    ]
+    for f in files:
+        n = windows[(f["file"], "a1", "time")].n_windows
+        lines.append(f"| {f['file']} | {f['label']} | {f['load']} | {f['n_samples']} | {f['duration_s']:.2f} | {n} |")
+    lines += [
+        "",
+        f"Windows of {args.window_s:g} s without overlap, read back from the imported MCAP recordings (labelled",
+        "`healthy` and `broken` by the import).",
+        "",
+    ]
+    lines += _md_supervised(sup)
+    lines += _md_zero_shot(zs)
+    lines += _md_synthetic(syn, files, windows, args.out)
+    lines += _md_discussion(sup, zs, syn)
     return "\n".join(lines) + "\n"
 
 
-REAL_DISCUSSION = [
-    "## Reading the results",
-    "",
-    "- Trained on real data, healthy vs broken is easy to tell apart on an unseen load of the same machine,",
-    "  even with the paper's three features (section 1). With one recording per class and load, the model",
-    "  may also be learning differences between recording sessions; more recordings per class would be",
-    "  needed to know. Note that here the healthy recordings are the more impulsive ones (higher kurtosis",
-    "  and crest factor than the broken-tooth ones), the opposite of the textbook picture.",
-    "- The synthetic-trained model meets a different gearbox, sensor position, unit and possibly sampling",
-    "  rate. It flags 95–100 % of the real windows as out of distribution in all three variants, against",
-    "  about half a percent of its own synthetic data: the flag does its job, and `diagnose()` answers",
-    "  `unknown` for these windows. Its most probable class (worn or compound, for healthy and broken",
-    "  windows alike) is no diagnosis.",
-    "- What is unlike the training data: the TSA features at the assumed speed and tooth count (energy ratio",
-    "  and FM0 far outside the synthetic range, because the real mesh orders are not where the model looks),",
-    "  and, without any assumption, the crest factor: the real signals are much more impulsive (about 5.5–6",
-    "  against about 3 for the simulated acceleration). The simulator has no bearing, shaft or second-stage",
-    "  excitation and no sensor transfer path, so its signals are smoother than a real gearbox's.",
-    "- To make synthetic training useful for this rig one would need its gear data (tooth counts, module,",
-    "  load), the true sampling rate and unit, a tachometer, and a sensor model; then the comparison could",
-    "  be made on the TSA features, where the physics of the simulator is meant to transfer.",
-]
+def _share_range(values: list[float]) -> str:
+    lo, hi = f"{min(values):.0%}", f"{max(values):.0%}"
+    return lo if lo == hi else f"{lo}–{hi}"
+
+
+def _md_discussion(sup: dict, zs: dict, syn: dict) -> list[str]:
+    """The reading of the results, with this run's figures."""
+
+    def low(fs: str, model: str) -> str:
+        return f"{sup[fs]['two_loads_summary'][model]['min']:.3f}" if fs in sup else "(not computed)"
+
+    best = max(CHANNELS, key=lambda c: sup["time"]["two_loads_summary"][c]["min"])
+    ba = {key: entry[best]["balanced_accuracy"] for key, entry in zs.items()}
+    z = {key: entry[best]["median_z_broken"] for key, entry in zs.items()}
+    zh = {key: entry[best]["median_z_healthy"]["rms"] for key, entry in zs.items()}
+    full = syn.get("all features (unit taken as m/s^2)", {})
+    skipped = [f"- {syn['skipped']}"] if "skipped" in syn else []
+    real_ood = [full[lab]["ood_fraction"] for lab in ("healthy", "broken") if lab in full]
+    lines = [
+        "## Reading the results",
+        "",
+        *skipped,
+        f"- Channel {best} tells healthy from broken at loads it was not trained on, from two training loads:",
+        f"  worst split {low('time', best)} with the four time-domain features, {low('all', best)} with all",
+        "  features (section 1). Other channels do much worse on unseen loads (worst splits: "
+        + ", ".join(f"{c} {low('time', c)}" for c in CHANNELS if c != best)
+        + " on the time features):",
+        "  their levels move with the load more than with the fault. The public path's answer to several channels",
+        "  is a model per channel. Combined afterwards, the weak channels cost accuracy with the time features",
+        f"  (worst split: soft vote {low('time', 'soft vote')}, chosen channel {low('time', 'chosen channel')}: a",
+        "  channel that is perfect on the two training recordings can still be the wrong one), less with all",
+        f"  features ({low('all', 'soft vote')} and {low('all', 'chosen channel')}). With one recording per class",
+        "  and load, a model may also be learning differences between recording sessions; more recordings per",
+        "  class would tell.",
+        "- The models report a large share of the test windows as out of distribution (`unknown`): the test",
+        "  loads are other operating points, and the OOD detector sees that. For a deployment that is the honest",
+        f"  answer until recordings at those loads are added; on channel {best} the most probable state is right.",
+        f"- Without any broken recording (section 2), channel {best}'s healthy baseline of some loads flags the",
+        "  broken windows of the others: balanced accuracy "
+        + " and ".join(f"{v:.3f} ({k})" for k, v in ba.items())
+        + ". The broken-tooth",
+        "  windows are lower in level and *less* impulsive than the healthy ones (median z "
+        + "; ".join(", ".join(f"{f} {v:+.1f}" for f, v in zz.items()) for zz in z.values())
+        + "): in this",
+        "  data set the healthy recordings are the more impulsive ones, the opposite of the textbook picture. The",
+        "  load moves the level of the healthy windows too (median RMS z "
+        + " and ".join(f"{v:+.1f}" for v in zh.values())
+        + "), which is what the false alarms",
+        "  come from.",
+    ]
+    if "skipped" in syn:
+        return lines
+    return lines + [
+        "- The synthetic-trained model meets a different gearbox, sensor position, unit and possibly sampling",
+        "  rate (section 3). Its out-of-distribution flag fires for "
+        + (_share_range(real_ood) + " of the real windows" if real_ood else "the real windows")
+        + (f", against {full['synthetic_ood_fraction']:.1%}" if "synthetic_ood_fraction" in full else "")
+        + " of its own synthetic data: the flag does its job, and `diagnose()` answers `unknown` for these",
+        "  windows. What is unlike the training data: the TSA features at the assumed speed and tooth count, and,",
+        "  without any assumption, the crest factor (the real signals are much more impulsive). The simulator has",
+        "  no bearing, shaft or second-stage excitation and no sensor transfer path.",
+    ]
 
 
 def run_realdata(
@@ -445,7 +717,7 @@ def run_realdata(
     data : Path
         Folder with the SpectraQuest ``h30hz*.csv.gz`` and ``b30hz*.csv.gz`` files.
     out : Path
-        Working folder (recordings, synthetic dataset, models, ``realdata.json``); created.
+        Working folder (recordings, models, synthetic dataset, ``realdata.json``); created.
     sample_rate_hz : float
         Sampling rate of the CSVs (not stated by the sources; 20 kHz is an assumption).
     window_s : float
@@ -461,6 +733,13 @@ def run_realdata(
     doc : Path, optional
         Write the Markdown report here.
 
+    Returns
+    -------
+    dict
+        ``files``, ``windows``, ``supervised`` (:func:`supervised_results`), ``zero_shot``
+        (:func:`zero_shot_results`), ``synthetic``, ``assumptions``, and ``real`` (the older summary: per
+        feature set and channel, train 0/10/20 -> 30/40 and the leave-one-load-out mean).
+
     Raises
     ------
     InputNotFound
@@ -474,23 +753,27 @@ def run_realdata(
         raise InputNotFound(f"{Path(doc).parent}: no such folder for the report (--doc)")
     t0 = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
+    settings = _Settings(out, sample_rate_hz, window_s, shaft_hz, teeth)
     files = import_recordings(data, out, sample_rate_hz)
-    rows = window_features(files, window_s, shaft_hz, teeth)
-    from classifier import FEATURE_NAMES, PAPER_FEATURES
-
-    feature_sets = {
-        "paper's 3": tuple(PAPER_FEATURES),
-        "time-domain 4": TIME_FEATURES,
-        "all features": FEATURE_NAMES,
-    }
-    real = real_split_results(rows, feature_sets)
-    model_dir = Path(synthetic_model) if synthetic_model else _train_synthetic(out, workers, spec_path)
-    syn = synthetic_model_results(rows, model_dir, out)
+    try:
+        windows, sets, skipped = read_windows(files, window_s, shaft_hz, teeth), SETS, None
+    except InvalidInput as exc:  # e.g. the mesh harmonics above Nyquist at the assumed rate: time features only
+        windows, sets = read_windows(files, window_s, shaft_hz, teeth, sets=("time",)), ("time",)
+        skipped = f"all features cannot be computed at these assumptions ({exc})"
+    sup = supervised_results(files, windows, out, settings, sets)
+    zs = zero_shot_results(files, windows)
+    if skipped is None:
+        model_dir = Path(synthetic_model) if synthetic_model else _train_synthetic(out, workers, spec_path)
+        syn = synthetic_model_results(files, windows, model_dir, out)
+    else:
+        syn = {"skipped": skipped}
     elapsed = time.perf_counter() - t0
     results = {
         "files": files,
-        "windows": len(rows),
-        "real": real,
+        "windows": sum(windows[(f["file"], "a1", "time")].n_windows for f in files),
+        "supervised": sup,
+        "zero_shot": zs,
+        "real": _compat(sup),
         "synthetic": syn,
         "assumptions": {
             "sample_rate_hz": sample_rate_hz,
@@ -502,6 +785,5 @@ def run_realdata(
     }
     (out / "realdata.json").write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
     if doc is not None:
-        settings = _Settings(out, sample_rate_hz, window_s, shaft_hz, teeth)
-        Path(doc).write_text(_markdown(settings, files, rows, real, syn, elapsed), encoding="utf-8")
+        Path(doc).write_text(_markdown(settings, files, windows, sup, zs, syn, elapsed), encoding="utf-8")
     return results

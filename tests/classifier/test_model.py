@@ -330,3 +330,125 @@ def test_model_card(model, table, tmp_path):
     assert {"python", "numpy", "scikit-learn", "skops"} <= set(card["software"])
     md = md_path.read_text()
     assert "Confusion matrix" in md and "| compound |" in md and "abc123" in md
+
+
+# ----------------------------------------------------------------------------------------- logistic estimator
+@pytest.fixture(scope="module")
+def logistic(table):
+    (X, y, crack, wear), _ = table
+    return GearStateModel(estimator="logistic").fit(X, y, crack_length_m=crack, wear_cycles_log10=wear)
+
+
+def test_logistic_classifies_and_calibrates(logistic, table):
+    """The clusters are Gaussian with equal covariances, so the Bayes classifier is linear: the logistic model
+    reaches the Bayes rate of about 0.87 (see test_fit_predict_and_class_order; > 0.80 for the signed-log
+    distortion of the inputs), and its temperature-scaled probabilities pass the same reliability check as the
+    trees' (mean top probability within 0.05 of the accuracy)."""
+    _, (X, y, _, _) = table
+    assert tuple(logistic.classes_) == STATES
+    p = logistic.predict_proba(X)
+    assert_allclose(p.sum(axis=1), 1.0, rtol=1e-12)
+    accuracy = np.mean(logistic.classes_[p.argmax(axis=1)] == y)
+    assert accuracy > 0.80
+    assert abs(p.max(axis=1).mean() - accuracy) < 0.05
+    assert logistic.crack_regressor_ is not None  # the severity regressors are trees with either estimator
+
+
+def test_logistic_fast_path_matches_scikit_learn(logistic, table):
+    """The folded coefficients give the scikit-learn pipeline's calibrated probabilities to 1e-9 on new rows
+    (they agree to rounding, ~1e-15), and diagnose uses them."""
+    _, (X, _, _, _) = table
+    assert logistic.fast_path_ and logistic._fast_cls is None
+    Xf = X[:, logistic._cols]
+    assert_allclose(logistic._proba_fast(Xf), logistic.classifier_.predict_proba(Xf), atol=1e-9)
+    d = logistic.diagnose(dict(zip(FEATURE_NAMES, X[0], strict=True)), "displacement")
+    assert_allclose(list(d.probabilities.values()), logistic.classifier_.predict_proba(Xf[:1])[0], atol=1e-9)
+
+
+def test_logistic_binary_fast_path():
+    """Two states: one decision value d, logits (−d, d) as CalibratedClassifierCV builds them."""
+    (X, y, _, _) = make_table(600, seed=7)
+    keep = np.isin(y, ["normal", "cracked"])
+    m = GearStateModel(estimator="logistic").fit(X[keep], y[keep])
+    assert tuple(m.classes_) == ("normal", "cracked") and m.fast_path_
+    Xf = X[:, m._cols]
+    assert_allclose(m._proba_fast(Xf), m.classifier_.predict_proba(Xf), atol=1e-9)
+
+
+def test_logistic_extrapolates_a_load_trend():
+    """Levels that scale with the load L: rms = 100·L·(1 healthy, 2 cracked), peak-to-peak = 600·L, so
+    log(rms) − log(peak-to-peak) tells the states apart at any load, a linear rule in the log features (the signed
+    log is log(x) to 1 % for these values > 100). Trained on loads 1-2 and tested on loads 3-4, beyond them: the
+    logistic model is right on 99 % of the rows or more (1.00 over 20 seeds; with noise of 5 % per feature the
+    classes are 10 standard deviations of their log-ratio apart). The trees are constant beyond the training
+    range of peak-to-peak, so the hgb model is near chance there (0.46-0.56 over the same seeds; < 0.7 asserted)."""
+    rng = np.random.default_rng(11)
+
+    def rows(n, lo, hi):
+        load = rng.uniform(lo, hi, n)
+        y = np.where(rng.random(n) < 0.5, "normal", "cracked")
+        rms = 100.0 * load * np.where(y == "cracked", 2.0, 1.0) * np.exp(rng.normal(0, 0.05, n))
+        p2p = 600.0 * load * np.exp(rng.normal(0, 0.05, n))
+        return np.column_stack([rms, p2p]), y
+
+    X, y = rows(400, 1.0, 2.0)
+    Xt, yt = rows(400, 3.0, 4.0)
+    names = ["rms", "peak_to_peak"]
+    m = GearStateModel(estimator="logistic", quantity="acceleration").fit(X, y, feature_names=names)
+    assert np.mean(m.predict(Xt) == yt) >= 0.99
+    trees = GearStateModel(quantity="acceleration").fit(X, y, feature_names=names)
+    assert np.mean(trees.predict(Xt) == yt) < 0.7
+
+
+def test_logistic_round_trip_and_card(logistic, table, tmp_path):
+    """A logistic model saved with skops loads (its signed-log function is a classifier type, so trusted) and
+    predicts bit-identically; its card names the estimator."""
+    _, (X, y, _, _) = table
+    save_model(logistic, tmp_path / "m.skops")
+    again = load_model(tmp_path / "m.skops")
+    assert again.estimator == "logistic" and again.fast_path_
+    assert_array_equal(again.predict_proba(X), logistic.predict_proba(X))
+    json_path, md_path = write_model_card(
+        logistic, evaluate(logistic, X, y), tmp_path, training_spec_hash="h", dataset_info={}
+    )
+    card = json.loads(json_path.read_text())
+    assert card["estimators"]["estimator"] == "logistic"
+    assert "LogisticRegression(C=10.0)" in card["estimators"]["classifier"]
+    assert "LogisticRegression" in md_path.read_text()
+
+
+def test_models_saved_before_the_estimator_parameter_load_as_hgb(table):
+    """A model file written before ``estimator`` existed lacks the new attributes; it loads as an hgb model with
+    the same predictions (and a repr, which reads every parameter)."""
+    (X, y, _, _), _ = table
+    m = GearStateModel(max_iter=10).fit(X[:600], y[:600])
+    expected = m.predict_proba(X)
+    for name in ("estimator", "logistic_c", "_fast_linear", "_ood_log"):
+        delattr(m, name)
+    buf = io.BytesIO()
+    save_model(m, buf)
+    buf.seek(0)
+    old = load_model(buf)
+    assert old.estimator == "hgb" and old.fast_path_ and "GearStateModel" in repr(old)
+    assert_array_equal(old.predict_proba(X), expected)
+
+
+def test_estimator_parameters_are_checked(table):
+    """An unknown estimator or a non-positive C is a ModelError naming the parameter."""
+    (X, y, _, _), _ = table
+    from classifier import ESTIMATORS
+
+    assert ESTIMATORS == ("hgb", "logistic")
+    with pytest.raises(ModelError, match="estimator must be one of"):
+        GearStateModel(estimator="svm").fit(X, y)
+    with pytest.raises(ModelError, match="logistic_c must be"):
+        GearStateModel(estimator="logistic", logistic_c=0.0).fit(X, y)
+
+
+def test_diagnosis_ood_reason(model, table):
+    """The model leaves ood_reason None; a caller that knows the envelope sets it, and to_dict carries it."""
+    _, (X, _, _, _) = table
+    d = model.diagnose(dict(zip(FEATURE_NAMES, X[0], strict=True)), "displacement")
+    assert d.ood_reason is None and d.to_dict()["ood_reason"] is None
+    flagged = dataclasses.replace(d, ood=True, state="unknown", ood_reason="speed 900 r/min above 600")
+    assert flagged.to_dict()["ood_reason"] == "speed 900 r/min above 600"

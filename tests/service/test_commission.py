@@ -132,7 +132,9 @@ def test_commissioning_end_to_end(tmp_path):
     spec, total = commission_job_spec(row, {"n_signals": 240, "seed": 2})
     job = types.SimpleNamespace(id="c20260101T000000-abcdef", spec=spec, total=total)
     progress = []
-    ctx = types.SimpleNamespace(check=lambda: None, progress=lambda done, total=None, counts=None: progress.append(done))
+    ctx = types.SimpleNamespace(
+        check=lambda: None, progress=lambda done, total=None, counts=None: progress.append(done)
+    )
     registry = ModelRegistry(tmp_path / "models")
     settings = types.SimpleNamespace(datasets_dir=tmp_path / "datasets")
     result = run_commissioning(

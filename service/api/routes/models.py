@@ -1,4 +1,5 @@
-"""Models: train one from a finished dataset job (a job), list them, choose the active one, delete one."""
+"""Models: train one from a finished dataset job or from labelled recordings (a job), list them, choose the active
+one, delete one."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from service.api.errors import PROBLEM_RESPONSES, problem_doc
 from service.api.schemas import DEFAULT_PAGE, PAGE_HEADERS_DOC, JobOut, PageLimit, PageOffset, job_page
 from service.exceptions import Conflict
 from service.models.registry import RESERVED_IDS
+from service.recording import recording_path
 
 router = APIRouter(prefix="/v1/models", tags=["models"])
 
@@ -47,6 +49,69 @@ class TrainRequest(BaseModel):
     model_config = {
         "extra": "forbid",
         "json_schema_extra": {"examples": [{"dataset_id": "d20250101T120000-3f9a1c", "activate": True}]},
+    }
+
+
+_MODEL_ID_FIELD = Field(
+    None,
+    pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,127}$",
+    description="Id of the new model (default m-<job id>)",
+)
+
+
+class RecordingsTrainRequest(BaseModel):
+    """Train on labelled recordings of the service (``GET /v1/recordings``), cut into windows of one channel."""
+
+    recording_ids: list[str] = Field(
+        min_length=1,
+        max_length=1000,
+        description="Ids of labelled recordings (gearcm import --label); at least 2 gear states among them",
+    )
+    channel: str | None = Field(
+        None, min_length=1, max_length=200, description="Vibration channel (needed if the recordings have several)"
+    )
+    window_s: float = Field(1.0, gt=0, le=3600, description="Window length (s), no overlap")
+    features: Literal["time", "all"] = Field(
+        "time", description="rms, kurtosis, peak_to_peak, crest_factor (no speed or teeth needed), or all features"
+    )
+    estimator: Literal["logistic", "hgb"] = Field(
+        "logistic", description="Logistic regression on the signed log of the features, or gradient-boosted trees"
+    )
+    shaft_hz: float | None = Field(
+        None, gt=0, le=10000, description="features 'all': pinion shaft speed (Hz), if the recordings do not say it"
+    )
+    teeth: int | None = Field(None, ge=1, le=10000, description="features 'all': pinion teeth")
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="Seed of the held-out folds and the model")
+    model_id: str | None = _MODEL_ID_FIELD
+    activate: bool = Field(False, description="Make the model active when it is trained")
+
+    @field_validator("model_id")
+    @classmethod
+    def _not_reserved(cls, value: str | None) -> str | None:
+        if value in RESERVED_IDS:
+            raise ValueError(f"{value!r} is reserved ({', '.join(sorted(RESERVED_IDS))})")
+        return value
+
+    @field_validator("recording_ids")
+    @classmethod
+    def _distinct(cls, value: list[str]) -> list[str]:
+        twice = sorted({v for v in value if value.count(v) > 1})
+        if twice:
+            raise ValueError(f"recordings named twice: {twice}")
+        return value
+
+    model_config = {
+        "extra": "forbid",
+        "json_schema_extra": {
+            "examples": [
+                {
+                    "recording_ids": ["upload-healthy-load0", "upload-broken-load0"],
+                    "channel": "a1",
+                    "window_s": 0.5,
+                    "activate": True,
+                }
+            ]
+        },
     }
 
 
@@ -91,7 +156,7 @@ class ActivateRequest(BaseModel):
 @router.post(
     "",
     status_code=202,
-    summary="Train a model from a finished dataset job",
+    summary="Train a model from a finished dataset job or from labelled recordings",
     response_model=JobOut,
     responses={
         **PROBLEM_RESPONSES,
@@ -101,19 +166,29 @@ class ActivateRequest(BaseModel):
     },
 )
 def train_model(
-    req: TrainRequest, jobs: JobsDep, models: ModelsDep, settings: SettingsDep, response: Response
+    req: TrainRequest | RecordingsTrainRequest,
+    jobs: JobsDep,
+    models: ModelsDep,
+    settings: SettingsDep,
+    response: Response,
 ) -> JobOut:
     """Start a training job; follow it at `GET /v1/models/jobs/{id}`. Its result names the new model.
 
-    A `model_id` already held by a model, or by a training job still queued or running, is refused (409), so
-    of several requests for one id exactly one is accepted."""
-    dataset = jobs.get(req.dataset_id, "dataset")
-    if dataset.state != "succeeded":
-        raise Conflict(
-            f"dataset job {dataset.id} is {dataset.state}; a model trains on a succeeded dataset job"
-        )
-    if dataset.result.get("deleted_ns"):
-        raise Conflict(f"the files of dataset job {dataset.id} were deleted; generate the dataset again")
+    The body names either a succeeded dataset job (`dataset_id`) or labelled recordings of the service
+    (`recording_ids`: each is checked to exist, 404, and to be finished, 409). A `model_id` already held by a
+    model, or by a training job still queued or running, is refused (409), so of several requests for one id
+    exactly one is accepted."""
+    if isinstance(req, RecordingsTrainRequest):
+        for rid in req.recording_ids:
+            recording_path(settings.recordings_dir, rid)
+    else:
+        dataset = jobs.get(req.dataset_id, "dataset")
+        if dataset.state != "succeeded":
+            raise Conflict(
+                f"dataset job {dataset.id} is {dataset.state}; a model trains on a succeeded dataset job"
+            )
+        if dataset.result.get("deleted_ns"):
+            raise Conflict(f"the files of dataset job {dataset.id} were deleted; generate the dataset again")
     if req.model_id is not None and req.model_id in models.ids():
         raise Conflict(f"model {req.model_id} exists already")
     storage.require_free_space(settings.data_dir, settings.min_free_bytes)
