@@ -4,15 +4,30 @@
   indicators FM0, FM4, NA4, M6A, M8A, energy ratio, sideband levels, residual levels, per-tooth energy, mesh
   harmonic shares, shaft speed) and the :class:`GearFeatures` transformer
 - :mod:`classifier.tsa`: the time-synchronous average over the pinion revolution
+- :mod:`classifier.evidence`: :class:`AngleAverage` (a running TSA over many records in a fixed angle frame) and
+  :func:`residual_change_test` (chi-square test of its residual orders against the noise)
 - :mod:`classifier.model`: :class:`GearStateModel` (calibrated classifier, severity regressors, OOD detector)
   and :func:`evaluate`
 - :mod:`classifier.persist`: skops save/load with a trusted-types check, and the model card
 - :mod:`classifier.exceptions`: the error hierarchy
+- :mod:`classifier.baseline`: :class:`HealthyBaseline` (features relative to a machine's healthy records) and
+  :class:`NoveltyDetector` (Mahalanobis distance from them, with per-feature z-scores)
 """
 
+from .baseline import LOG_RATIO_FEATURES, NOVELTY_FEATURES, HealthyBaseline, Novelty, NoveltyDetector
+from .evidence import PHASE_SOURCES, AngleAverage, ChangeTest, EvidenceUpdate, residual_change_test
 from .exceptions import ClassifierError, InvalidSignal, ModelError, QuantityMismatch
-from .features import CLASSIC_FEATURES, FEATURE_NAMES, PAPER_FEATURES, GearFeatures, extract_features, feature_units
-from .model import QUANTITY_UNITS, STATES, UNKNOWN, Diagnosis, GearStateModel, Severity, evaluate
+from .features import (
+    CLASSIC_FEATURES,
+    FEATURE_NAMES,
+    FEATURE_SETS,
+    PAPER_FEATURES,
+    TIME_FEATURES,
+    GearFeatures,
+    extract_features,
+    feature_units,
+)
+from .model import ESTIMATORS, QUANTITY_UNITS, STATES, UNKNOWN, Diagnosis, GearStateModel, Severity, evaluate
 from .persist import load_model, save_model, write_model_card
 from .tsa import TSA, time_synchronous_average
 
@@ -24,6 +39,8 @@ __all__ = [
     "FEATURE_NAMES",
     "CLASSIC_FEATURES",
     "PAPER_FEATURES",
+    "TIME_FEATURES",
+    "FEATURE_SETS",
     "GearFeatures",
     "extract_features",
     "feature_units",
@@ -39,4 +56,15 @@ __all__ = [
     "write_model_card",
     "TSA",
     "time_synchronous_average",
+    "AngleAverage",
+    "EvidenceUpdate",
+    "ChangeTest",
+    "PHASE_SOURCES",
+    "residual_change_test",
+    "ESTIMATORS",
+    "LOG_RATIO_FEATURES",
+    "NOVELTY_FEATURES",
+    "HealthyBaseline",
+    "Novelty",
+    "NoveltyDetector",
 ]

@@ -36,6 +36,8 @@ __all__ = [
     "FEATURE_NAMES",
     "CLASSIC_FEATURES",
     "PAPER_FEATURES",
+    "TIME_FEATURES",
+    "FEATURE_SETS",
     "SHAFT_ORDERS_REMOVED",
     "extract_features",
     "feature_units",
@@ -81,6 +83,13 @@ MESH_SHARES = 6
 
 #: The three features of the source paper (Table 2).
 PAPER_FEATURES: tuple[str, ...] = ("rms", "kurtosis", "peak_to_peak")
+
+#: The features of the raw record alone (no TSA): they need neither the shaft speed nor the teeth, and work at any
+#: sample rate. ``extract_features(..., feature_set="time")`` returns these, in this order.
+TIME_FEATURES: tuple[str, ...] = FEATURE_NAMES[:4]
+
+#: The values of ``extract_features(..., feature_set=...)``: every feature, or the raw-record features only.
+FEATURE_SETS: tuple[str, ...] = ("all", "time")
 
 #: Shaft orders 1..SHAFT_ORDERS_REMOVED are removed from the residual and difference signals.
 SHAFT_ORDERS_REMOVED = 2
@@ -341,8 +350,9 @@ def extract_features(
     teeth: int = 55,
     n_sideband: int = 3,
     mesh_harmonics: int = 3,
+    feature_set: str = "all",
 ) -> dict[str, float]:
-    """All condition features of one record.
+    """The condition features of one record: all of them, or the raw-record ones only.
 
     Parameters
     ----------
@@ -361,19 +371,29 @@ def extract_features(
     mesh_harmonics : int
         Mesh harmonics used by ``fm0``, ``energy_ratio`` and the sideband features. The TSA is resampled to the
         smallest power of two ≥ ``8·teeth·mesh_harmonics`` and ≥ the samples per revolution.
+    feature_set : {"all", "time"}
+        ``"all"``: every feature of :data:`FEATURE_NAMES`. ``"time"``: only :data:`TIME_FEATURES`, from the raw
+        record; ``shaft_hz``, ``tacho``, ``teeth``, ``n_sideband`` and ``mesh_harmonics`` are then not used, and
+        any sample rate and record length (≥ 2 samples) works.
 
     Returns
     -------
     dict[str, float]
-        Feature name -> value, in :data:`FEATURE_NAMES` order; units from :func:`feature_units`.
+        Feature name -> value, in :data:`FEATURE_NAMES` (or :data:`TIME_FEATURES`) order; units from
+        :func:`feature_units`.
 
     Raises
     ------
     InvalidSignal
-        NaN/Inf samples, a non-positive sample rate, no shaft speed and no tacho, fewer samples than one pinion
-        revolution, a tacho with fewer than 2 pulses, a constant signal, or mesh harmonics above Nyquist.
+        An unknown ``feature_set``; NaN/Inf samples, a non-positive sample rate or a constant signal; with
+        ``"all"`` also no shaft speed and no tacho, fewer samples than one pinion revolution, a tacho with fewer
+        than 2 pulses, or mesh harmonics above Nyquist.
     """
+    if not isinstance(feature_set, str) or feature_set not in FEATURE_SETS:
+        raise InvalidSignal(f"feature_set must be one of {FEATURE_SETS}, got {feature_set!r}")
     x, fs = _check_signal(x, sample_rate_hz)
+    if feature_set == "time":
+        return _time_features(x)[0]
     _check_gear(teeth, n_sideband, mesh_harmonics)
     out, variance = _time_features(x)
     tsa = time_synchronous_average(

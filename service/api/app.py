@@ -34,15 +34,18 @@ from fastapi.openapi.utils import get_openapi
 from service import __version__
 from service.api import errors, limits
 from service.api.deps import Services
+from service.api.routes import assets as assets_routes
 from service.api.routes import datasets, diagnose, health, models, recordings, replay, simulate
+from service.assets import AssetStore
 from service.datasets import SharedExecutor
 from service.diagnosis import Diagnoser
 from service.exceptions import InvalidInput
 from service.jobs import JobRunner, JobStore
-from service.jobs.kinds import dataset_runner, training_runner
+from service.jobs.kinds import commissioning_runner, dataset_runner, training_runner
 from service.models import ModelRegistry
 from service.models.default import ensure_default_model
 from service.recording import RequestLog, recover
+from service.recording.catalog import recording_path
 from service.settings import Settings
 
 __all__ = ["create_app", "API_KEY_HEADER", "check_data_dir"]
@@ -356,12 +359,19 @@ def _build_services(settings: Settings) -> tuple[Services, SharedExecutor]:
     executor = SharedExecutor(settings.dask_scheduler, settings.local_workers)
     registry = ModelRegistry(settings.models_dir)
     store = JobStore(settings.job_db)
+    assets = AssetStore(settings.job_db)
+
+    def recording_paths(ids: list[str]) -> list:
+        return [recording_path(settings.recordings_dir, i) for i in ids]
+
     runner = JobRunner(
         store,
         settings.data_dir / "jobs",
         {
             "dataset": (dataset_runner(settings.datasets_dir, executor, settings), True),
             "training": (training_runner(settings, registry), True),
+            # resumable: a commissioning restarted after a crash resumes its dataset's finished shards
+            "commissioning": (commissioning_runner(settings, registry, executor, assets, recording_paths), True),
         },
     )
     diagnoser = Diagnoser(registry, settings.max_signal_samples)
@@ -375,7 +385,7 @@ def _build_services(settings: Settings) -> tuple[Services, SharedExecutor]:
             put_timeout_s=settings.log_queue_timeout_s,
             sync=settings.log_sync,
         ).start()
-    return Services(settings, runner, registry, diagnoser, request_log, executor), executor
+    return Services(settings, runner, registry, diagnoser, request_log, executor, assets), executor
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -425,12 +435,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             {"name": "simulation", "description": "Simulate a labelled signal"},
             {"name": "datasets", "description": "Dataset-generation jobs and their files"},
             {"name": "models", "description": "Training jobs and the active model"},
+            {"name": "assets", "description": "Monitored gearboxes: commissioning, records, history, evidence"},
             {"name": "replay", "description": "Replay a recording through the diagnosis"},
             {"name": "recordings", "description": "MCAP request logs, uploads and annotated replays"},
         ],
     )
     errors.install(app)
-    for module in (health, diagnose, simulate, datasets, models, replay, recordings):
+    for module in (health, diagnose, simulate, datasets, models, replay, recordings, assets_routes):
         app.include_router(module.router)
     app.add_middleware(errors.CatchAllMiddleware)
     app.add_middleware(_BodyLimitMiddleware, max_bytes=settings.max_body_bytes)

@@ -7,6 +7,7 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
+from service.assets import AssetStore
 from service.datasets import SharedExecutor
 from service.diagnosis import Diagnoser
 from service.jobs import JobRunner
@@ -35,6 +36,7 @@ class Services:
     diagnoser: Diagnoser
     request_log: RequestLog | None
     executor: SharedExecutor | None = None
+    assets: AssetStore | None = None
 
 
 def get_services(request: Request) -> Services:

@@ -132,6 +132,11 @@ def commission_job_spec(asset, body: Mapping[str, Any] | None, settings: Any = N
     ids = body.get("healthy_recording_ids") or []
     if not isinstance(ids, list) or not all(isinstance(i, str) and i for i in ids):
         raise InvalidInput(f"healthy_recording_ids must be a list of recording ids, got {ids!r}")
+    if ids and getattr(settings, "recordings_dir", None) is not None:
+        from service.recording.catalog import recording_path
+
+        for rid in ids:  # NotFound (404) for an unknown id, Conflict (409) for a log still being written
+            recording_path(settings.recordings_dir, rid)
     spec = asset.spec
     try:
         ds = dataset_spec_for(spec, n_signals=n, seed=seed, name=f"commission-{asset.id}")

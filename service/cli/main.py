@@ -15,10 +15,10 @@ from classifier import ClassifierError
 from service.exceptions import ServiceError
 from simcore import SimcoreError
 
-from . import datasets, models, recording, replay, reproduce, serve, simulate, studies
+from . import assets, datasets, models, recording, replay, reproduce, serve, simulate, studies
 
 #: Every verb group, in the order of ``gearcm --help``.
-VERB_GROUPS = (simulate, reproduce, recording, datasets, models, serve, replay, studies)
+VERB_GROUPS = (simulate, reproduce, recording, datasets, models, assets, serve, replay, studies)
 
 #: The package errors that are the user's to fix; anything else is a bug.
 USER_ERRORS: tuple[type[BaseException], ...] = (SimcoreError, ClassifierError, ServiceError)
