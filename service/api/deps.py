@@ -20,6 +20,7 @@ __all__ = [
     "SettingsDep",
     "ServicesDep",
     "DiagnoserDep",
+    "AssetsDep",
     "JobsDep",
     "ModelsDep",
     "RequestLogDep",
@@ -41,6 +42,10 @@ class Services:
 
 def get_services(request: Request) -> Services:
     return request.app.state.services
+
+
+def get_assets(request: Request) -> AssetStore:
+    return request.app.state.services.assets
 
 
 def get_settings(request: Request) -> Settings:
@@ -67,5 +72,6 @@ SettingsDep = Annotated[Settings, Depends(get_settings)]
 ServicesDep = Annotated[Services, Depends(get_services)]
 DiagnoserDep = Annotated[Diagnoser, Depends(get_diagnoser)]
 JobsDep = Annotated[JobRunner, Depends(get_jobs)]
+AssetsDep = Annotated[AssetStore, Depends(get_assets)]
 ModelsDep = Annotated[ModelRegistry, Depends(get_models)]
 RequestLogDep = Annotated[RequestLog | None, Depends(get_request_log)]

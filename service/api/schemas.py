@@ -6,7 +6,9 @@ service's clients know best (the diagnose route itself only parses, delegates an
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Annotated, Any, Literal
+from urllib.parse import urlencode
 
 from fastapi import Query, Request, Response
 from fastapi.exceptions import RequestValidationError
@@ -55,6 +57,7 @@ SPEC_EXAMPLE = {
     "seed": 0,
     "shard_size": 10,
 }
+
 
 class JobOut(BaseModel):
     """A job and its progress."""
@@ -107,8 +110,6 @@ class FileOut(BaseModel):
     bytes: int
 
 
-
-
 class DiagnoseRequest(BaseModel):
     """A signal to diagnose, as JSON."""
 
@@ -141,12 +142,8 @@ class FeatureValue(BaseModel):
 
 
 class Severity(BaseModel):
-    crack_length_m: float | None = Field(
-        description="Estimated crack length (m); null unless cracked/compound"
-    )
-    wear_cycles_log10: float | None = Field(
-        description="Estimated log10 wear cycles; null unless worn/compound"
-    )
+    crack_length_m: float | None = Field(description="Estimated crack length (m); null unless cracked/compound")
+    wear_cycles_log10: float | None = Field(description="Estimated log10 wear cycles; null unless worn/compound")
 
 
 class SignalInfo(BaseModel):
@@ -159,9 +156,7 @@ class SignalInfo(BaseModel):
 
 class DiagnoseResponse(BaseModel):
     state: str = Field(description="normal, cracked, worn, compound, or unknown when out of distribution")
-    predicted_state: str = Field(
-        description="Most probable state, even when the input is out of distribution"
-    )
+    predicted_state: str = Field(description="Most probable state, even when the input is out of distribution")
     probabilities: dict[str, float] = Field(description="Calibrated probability of each state")
     severity: Severity
     ood: bool = Field(description="True if the signal is outside the model's envelope or unlike its training data")
@@ -216,7 +211,6 @@ class DiagnoseResponse(BaseModel):
     }
 
 
-
 def content_type(request: Request) -> str:
     """The request's media type, lower case, without parameters ("" if none)."""
     return request.headers.get("content-type", "").split(";", 1)[0].strip().lower()
@@ -256,10 +250,15 @@ PAGE_HEADERS_DOC = {
 }
 
 
-def page_headers(path: str, total: int, limit: int, offset: int) -> dict[str, str]:
-    """``X-Total-Count`` and ``Link`` (RFC 8288: next, prev, first, last) of the page ``offset, limit``."""
+def page_headers(
+    path: str, total: int, limit: int, offset: int, query: Mapping[str, str | None] | None = None
+) -> dict[str, str]:
+    """``X-Total-Count`` and ``Link`` (RFC 8288: next, prev, first, last) of the page ``offset, limit``;
+    ``query``: filters every link keeps (e.g. the time range of a history; None values are left out)."""
+    kept = "".join(f"{urlencode({k: v}, safe=':')}&" for k, v in (query or {}).items() if v is not None)
+
     def link(rel: str, at: int) -> str:
-        return f'<{path}?limit={limit}&offset={at}>; rel="{rel}"'
+        return f'<{path}?{kept}limit={limit}&offset={at}>; rel="{rel}"'
 
     links = []
     if offset + limit < total:

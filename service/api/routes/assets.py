@@ -8,22 +8,19 @@ worker thread (features, the asset's model, the evidence and one short SQLite tr
 
 from __future__ import annotations
 
-import asyncio
-import io
 import math
 import time
 from typing import Annotated, Any, Literal
 
 import numpy as np
 import orjson
-from fastapi import APIRouter, Body, Depends, Query, Request, Response
+from fastapi import APIRouter, Body, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel, ConfigDict, Field
-from starlette.exceptions import HTTPException
 
 from service.api import limits
-from service.api.deps import ServicesDep
+from service.api.deps import AssetsDep, ServicesDep
 from service.api.errors import PROBLEM_RESPONSES, problem_doc
 from service.api.schemas import (
     BINARY,
@@ -35,17 +32,21 @@ from service.api.schemas import (
     content_type,
     page_headers,
 )
-from service.api.uploads import form_file
+from service.api.signals import (
+    NUMBER_PARSERS,
+    SIGNAL_QUERY,
+    QuerySpec,
+    bad_query,
+    mcap_signal,
+    parse_query,
+    query_doc,
+    unsupported_type,
+    wait_logged,
+)
 from service.assets import AssetSpec, AssetStore, RecordResult, parse_time, reset_evidence
 from service.assets.ingest import ingest
-from service.diagnosis import SignalInput, raw_signal, recorded_signal
+from service.diagnosis import SignalInput, raw_signal
 from service.diagnosis.signal import (
-    SAMPLE_RATE_HZ,
-    SPEED_RPM,
-    TORQUE_NM,
-    checked_sample_rate,
-    checked_speed,
-    checked_torque,
     default_unit,
 )
 from service.exceptions import InvalidInput, NotFound
@@ -54,11 +55,6 @@ from service.jobs.store import DEFAULT_PAGE, MAX_PAGE
 router = APIRouter(prefix="/v1/assets", tags=["assets"])
 
 
-def get_assets(request: Request) -> AssetStore:
-    return request.app.state.services.assets
-
-
-AssetsDep = Annotated[AssetStore, Depends(get_assets)]
 
 _NOT_FOUND = {404: problem_doc("No such asset")}
 _PAGE_LIMIT = Annotated[int, Query(ge=1, le=MAX_PAGE, description="Items per page")]
@@ -373,7 +369,7 @@ def _time_query(name: str, value: str | None) -> int | None:
     try:
         return parse_time(value, name)
     except InvalidInput as e:
-        raise _bad_query(name, str(e)) from None
+        raise bad_query(name, str(e)) from None
 
 
 @router.get(
@@ -398,11 +394,9 @@ def history(
     since_ns, until_ns = _time_query("since", since), _time_query("until", until)
     assets.get(asset_id)  # 404 for an unknown asset, not an empty page
     total = assets.count_records(asset_id, since_ns=since_ns, until_ns=until_ns)
-    headers = page_headers(request.url.path, total, limit, offset)
-    kept = "&".join(f"{k}={request.query_params[k]}" for k in ("since", "until") if k in request.query_params)
-    if kept:  # page_headers knows only limit and offset: keep the time range in every link
-        headers["Link"] = headers["Link"].replace(f"{request.url.path}?", f"{request.url.path}?{kept}&")
-    response.headers.update(headers)
+    response.headers.update(
+        page_headers(request.url.path, total, limit, offset, {"since": since, "until": until})
+    )
     rows = assets.history(asset_id, since_ns=since_ns, until_ns=until_ns, limit=limit, offset=offset)
     return [HistoryItem(**r.to_dict()) for r in rows]
 
@@ -411,24 +405,21 @@ def history(
 
 # The query parameters of a record, documented here and parsed by `_query` without pydantic (as for
 # POST /v1/diagnose: on the fast path FastAPI's per-parameter validation costs about as much as the features).
-_QUERY_SPEC: dict[str, tuple[str, dict[str, Any], str]] = {
-    "sample_rate_hz": ("number", {"minimum": SAMPLE_RATE_HZ[0], "maximum": SAMPLE_RATE_HZ[1]},
+_QUERY_SPEC: QuerySpec = {
+    **SIGNAL_QUERY,
+    "sample_rate_hz": (SIGNAL_QUERY["sample_rate_hz"][0], SIGNAL_QUERY["sample_rate_hz"][1],
                        "Sampling rate (Hz) of a raw body; default the sensor's"),
-    "speed_rpm": ("number", {"exclusiveMinimum": SPEED_RPM[0], "maximum": SPEED_RPM[1]},
+    "speed_rpm": (SIGNAL_QUERY["speed_rpm"][0], SIGNAL_QUERY["speed_rpm"][1],
                   "Pinion speed (r/min); required for raw bodies; overrides an MCAP's"),
-    "torque_nm": ("number", {"minimum": -TORQUE_NM, "maximum": TORQUE_NM},
+    "torque_nm": (SIGNAL_QUERY["torque_nm"][0], SIGNAL_QUERY["torque_nm"][1],
                   "Pinion torque (N·m); overrides an MCAP's"),
-    "dtype": ("string", {"enum": ["float32", "float64"], "default": "float32"}, "Raw sample type (little-endian)"),
     "quantity": ("string", {}, "displacement or acceleration (raw bodies; default the sensor's)"),
     "unit": ("string", {}, "Unit of the raw samples (default the sensor's)"),
     "channel": ("string", {}, "Channel of an MCAP upload (default: the first of the sensor's quantity)"),
     "time": ("string", {"format": "date-time"}, "When the record was measured (RFC 3339; default: received)"),
     "start_angle_deg": ("number", {}, "Pinion angle of the first sample (deg), for the angle average"),
 }
-_QUERY_DOC = [
-    {"name": k, "in": "query", "required": False, "description": d, "schema": {"type": t, **extra}}
-    for k, (t, extra, d) in _QUERY_SPEC.items()
-]
+_QUERY_DOC = query_doc(_QUERY_SPEC)
 
 
 def _angle(value: Any, name: str = "start_angle_deg") -> float:
@@ -442,36 +433,15 @@ def _angle(value: Any, name: str = "start_angle_deg") -> float:
 
 
 _PARSERS = {
-    "sample_rate_hz": checked_sample_rate,
-    "speed_rpm": checked_speed,
-    "torque_nm": checked_torque,
+    **NUMBER_PARSERS,
     "time": parse_time,
     "start_angle_deg": _angle,
 }
 
 
-def _bad_query(name: str, msg: str, kind: str = "value_error") -> RequestValidationError:
-    return RequestValidationError([{"loc": ("query", name), "msg": msg, "type": kind}])
-
-
 def _query(request: Request) -> dict[str, Any]:
     """The record's query parameters, checked like FastAPI would (422 with ``loc`` = query, name)."""
-    raw = request.query_params
-    out: dict[str, Any] = {}
-    for name, (_, extra, _) in _QUERY_SPEC.items():
-        value = raw.get(name)
-        if value is None:
-            out[name] = extra.get("default")
-        elif name in _PARSERS:
-            try:
-                out[name] = _PARSERS[name](value)
-            except InvalidInput as e:
-                raise _bad_query(name, str(e)) from None
-        elif "enum" in extra and value not in extra["enum"]:
-            raise _bad_query(name, f"Input should be {' or '.join(map(repr, extra['enum']))}", "literal_error")
-        else:
-            out[name] = value
-    return out
+    return parse_query(request, _QUERY_SPEC, _PARSERS)
 
 
 def _body_value(name: str, value: Any) -> Any:
@@ -514,19 +484,14 @@ async def _signal(request: Request, ctype: str, q: dict[str, Any], spec: AssetSp
         fs = req.sample_rate_hz or spec.sensor.sample_rate_hz
         sig = SignalInput(x, fs, req.speed_rpm, req.torque_nm, quantity, unit)
         return sig, {"time_ns": when, "tacho": req.tacho, "start_angle_rad": angle}
-    raise HTTPException(
-        415,
-        f"unsupported content type {ctype or '(none)'!r}: send application/octet-stream, application/json, "
-        "application/x-mcap or multipart/form-data",
-    )
+    raise unsupported_type(ctype)
 
 
 async def _recorded(request: Request, ctype: str, q: dict[str, Any], spec: AssetSpec, max_samples: int):
     """The record of an MCAP upload (raw body or multipart), read in a thread within the caller's budget."""
-    stream = (await form_file(request)).file if ctype == "multipart/form-data" else io.BytesIO(await request.body())
-    sig = await run_in_threadpool(
-        recorded_signal,
-        stream,
+    sig = await mcap_signal(
+        request,
+        ctype,
         max_samples=max_samples,
         quantity=spec.sensor.quantity,
         channel=q["channel"],
@@ -538,18 +503,9 @@ async def _recorded(request: Request, ctype: str, q: dict[str, Any], spec: Asset
 
 async def _logged(services, result: RecordResult) -> str:
     """``durable``, ``queued`` or ``not_logged``: what became of the record's request-log entry."""
-    entry = result.log_entry
-    if result.recording_id is None or entry is None:
+    if result.recording_id is None or result.log_entry is None:
         return "not_logged"
-    if entry.durable is None:
-        return "queued"
-    try:
-        written = await asyncio.wait_for(
-            asyncio.shield(asyncio.wrap_future(entry.durable)), services.settings.log_sync_timeout_s
-        )
-    except TimeoutError:
-        return "queued"
-    return "durable" if written else "not_logged"
+    return await wait_logged(result.log_entry, services.settings.log_sync_timeout_s)
 
 
 _RECORD_BODY = {

@@ -13,9 +13,7 @@ or the write failed; ``GET /health`` counts and explains).
 
 from __future__ import annotations
 
-import asyncio
 import concurrent.futures
-import io
 import queue
 import time
 from typing import Any
@@ -24,26 +22,23 @@ import numpy as np
 import orjson
 from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
-from fastapi.exceptions import RequestValidationError
-from starlette.exceptions import HTTPException
 from starlette.responses import Response
 
 from service.api import limits
 from service.api.deps import Services, ServicesDep
 from service.api.errors import PROBLEM_RESPONSES, problem_doc
 from service.api.schemas import BINARY, MCAP_TYPES, DiagnoseRequest, DiagnoseResponse, body_model, content_type
-from service.api.uploads import form_file
-from service.diagnosis import DiagnosisReport, SignalInput, raw_signal, recorded_signal
-from service.diagnosis.signal import (
-    SAMPLE_RATE_HZ,
-    SPEED_RPM,
-    TORQUE_NM,
-    checked_sample_rate,
-    checked_speed,
-    checked_torque,
-    default_unit,
+from service.api.signals import (
+    NUMBER_PARSERS,
+    SIGNAL_QUERY,
+    mcap_signal,
+    parse_query,
+    query_doc,
+    unsupported_type,
+    wait_logged,
 )
-from service.exceptions import InvalidInput
+from service.diagnosis import DiagnosisReport, SignalInput, raw_signal
+from service.diagnosis.signal import default_unit
 from service.recording import LogEntry
 
 router = APIRouter(prefix="/v1", tags=["diagnosis"])
@@ -61,75 +56,17 @@ _REQUEST_BODY = {
         "application/json": {"schema": DiagnoseRequest.model_json_schema()},
         "application/octet-stream": {"schema": BINARY},
         "application/x-mcap": {"schema": BINARY},
-        "multipart/form-data": {
-            "schema": {"type": "object", "properties": {"file": BINARY}, "required": ["file"]}
-        },
+        "multipart/form-data": {"schema": {"type": "object", "properties": {"file": BINARY}, "required": ["file"]}},
     },
 }
 
 
-# The query parameters, documented here and parsed by `_query` without pydantic: on the fast path FastAPI's
-# per-parameter validation would cost about as much as computing the features.
-_QUERY_SPEC: dict[str, tuple[str, dict[str, Any], str]] = {
-    "sample_rate_hz": (
-        "number",
-        {"minimum": SAMPLE_RATE_HZ[0], "maximum": SAMPLE_RATE_HZ[1]},
-        "Sampling rate (Hz); raw bodies",
-    ),
-    "speed_rpm": (
-        "number",
-        {"exclusiveMinimum": SPEED_RPM[0], "maximum": SPEED_RPM[1]},
-        "Pinion speed (r/min); raw bodies; overrides an MCAP's",
-    ),
-    "torque_nm": (
-        "number",
-        {"minimum": -TORQUE_NM, "maximum": TORQUE_NM},
-        "Pinion torque (N m), logged with the request",
-    ),
-    "dtype": (
-        "string",
-        {"enum": ["float32", "float64"], "default": "float32"},
-        "Raw sample type (little-endian)",
-    ),
-    "quantity": ("string", {}, "displacement or acceleration (raw bodies; default displacement)"),
-    "unit": ("string", {}, "Unit of the samples, e.g. m, um, m/s^2, g (default the SI unit of the quantity)"),
-    "channel": ("string", {}, "Channel of an MCAP upload (default: the first of the model's quantity)"),
-}
-_QUERY_DOC = [
-    {"name": k, "in": "query", "required": False, "description": d, "schema": {"type": t, **extra}}
-    for k, (t, extra, d) in _QUERY_SPEC.items()
-]
-
-
-#: The one validated path (service.diagnosis.signal) for each number of the query.
-_NUMBERS = {"sample_rate_hz": checked_sample_rate, "speed_rpm": checked_speed, "torque_nm": checked_torque}
-
-
-def _bad_query(name: str, msg: str, kind: str) -> RequestValidationError:
-    return RequestValidationError([{"loc": ("query", name), "msg": msg, "type": kind}])
+_QUERY_DOC = query_doc(SIGNAL_QUERY)
 
 
 def _query(request: Request) -> dict[str, Any]:
-    """The diagnose query parameters, checked like FastAPI would (422 with ``loc`` = query, name)."""
-    raw = request.query_params
-    out: dict[str, Any] = {}
-    for name, (kind, extra, _) in _QUERY_SPEC.items():
-        value = raw.get(name)
-        if value is None:
-            out[name] = extra.get("default")
-            continue
-        if kind == "number":
-            try:
-                out[name] = _NUMBERS[name](value)
-            except InvalidInput as e:
-                raise _bad_query(name, str(e), "value_error") from None
-        elif "enum" in extra and value not in extra["enum"]:
-            raise _bad_query(
-                name, f"Input should be {' or '.join(map(repr, extra['enum']))}", "literal_error"
-            )
-        else:
-            out[name] = value
-    return out
+    """The diagnose query parameters (:data:`service.api.signals.SIGNAL_QUERY`), checked like FastAPI would."""
+    return parse_query(request, SIGNAL_QUERY, NUMBER_PARSERS)
 
 
 def _answer(result: DiagnosisReport, recording_id: str | None, logged: str, channel: str | None = None) -> Response:
@@ -178,7 +115,15 @@ async def diagnose(request: Request, services: ServicesDep) -> Response:
     if ctype in MCAP_TYPES or ctype == "multipart/form-data":
         # the slot is taken before the body is read: waiting requests hold no memory
         async with limits.heavy():
-            sig = await _recorded(request, ctype, q, diagnoser.max_signal_samples, model.quantity)
+            sig = await mcap_signal(
+                request,
+                ctype,
+                max_samples=diagnoser.max_signal_samples,
+                quantity=model.quantity,
+                channel=q["channel"],
+                speed_rpm=q["speed_rpm"],
+                torque_nm=q["torque_nm"],
+            )
             result = await _diagnose(diagnoser, sig, model)
     else:
         sig = await _signal(request, ctype, q)
@@ -221,15 +166,8 @@ async def _log(
         recording_id = await run_in_threadpool(log.submit, entry)
     if recording_id is None:
         return None, "not_logged"
-    if entry.durable is None:
-        return recording_id, "queued"
-    try:
-        written = await asyncio.wait_for(
-            asyncio.shield(asyncio.wrap_future(entry.durable)), services.settings.log_sync_timeout_s
-        )
-    except TimeoutError:
-        return recording_id, "queued"  # still on its way (GEARCM_LOG_SYNC_TIMEOUT_S)
-    return (recording_id, "durable") if written else (None, "not_logged")
+    logged = await wait_logged(entry, services.settings.log_sync_timeout_s)
+    return (None, logged) if logged == "not_logged" else (recording_id, logged)
 
 
 async def _signal(request: Request, ctype: str, q: dict[str, Any]) -> SignalInput:
@@ -249,24 +187,4 @@ async def _signal(request: Request, ctype: str, q: dict[str, Any]) -> SignalInpu
         x = np.asarray(req.samples, dtype=np.float64)
         unit = req.unit or default_unit(req.quantity)
         return SignalInput(x, req.sample_rate_hz, req.speed_rpm, req.torque_nm, req.quantity, unit)
-    raise HTTPException(
-        415,
-        f"unsupported content type {ctype or '(none)'!r}: send application/octet-stream, application/json, "
-        "application/x-mcap or multipart/form-data",
-    )
-
-
-async def _recorded(
-    request: Request, ctype: str, q: dict[str, Any], max_samples: int, model_quantity: str
-) -> SignalInput:
-    """The signal of an MCAP upload (raw body or multipart), read in a thread within the caller's budget."""
-    stream = (await form_file(request)).file if ctype == "multipart/form-data" else io.BytesIO(await request.body())
-    return await run_in_threadpool(
-        recorded_signal,
-        stream,
-        max_samples=max_samples,
-        quantity=model_quantity,
-        channel=q["channel"],
-        speed_rpm=q["speed_rpm"],
-        torque_nm=q["torque_nm"],
-    )
+    raise unsupported_type(ctype)
