@@ -12,7 +12,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from service.exceptions import InsufficientStorage, InvalidInput, NotFound
+from service.exceptions import InputNotFound, InsufficientStorage, InvalidInput, InvalidSpec, NotFound
 
 __all__ = [
     "ID_PATTERN",
@@ -23,6 +23,7 @@ __all__ = [
     "free_bytes",
     "require_free_space",
     "remove_tree",
+    "read_spec_file",
 ]
 
 #: Ids of jobs, models and recordings: a letter or digit, then letters, digits, ``_ . -`` (no ``..``).
@@ -36,12 +37,7 @@ def check_id(value: object, kind: str, *, max_length: int = 201) -> str:
 
     A malformed id is answered like an absent one (404): it cannot name anything the service holds.
     """
-    if (
-        not isinstance(value, str)
-        or len(value) > max_length
-        or not ID_PATTERN.match(value)
-        or ".." in value
-    ):
+    if not isinstance(value, str) or len(value) > max_length or not ID_PATTERN.match(value) or ".." in value:
         raise NotFound(f"no {kind} {value!r}")
     return value
 
@@ -121,3 +117,29 @@ def remove_tree(path: str | os.PathLike) -> None:
     trash = p.with_name(f".deleting-{p.name}-{secrets.token_hex(3)}")
     os.replace(p, trash)
     shutil.rmtree(trash, ignore_errors=True)
+
+
+def read_spec_file(path: str | os.PathLike) -> Any:
+    """The parsed content of a ``.json`` or ``.toml`` spec file (any other suffix is read as TOML).
+
+    Raises
+    ------
+    InputNotFound
+        No such file.
+    InvalidSpec
+        The file cannot be parsed (field ``(file)``, with the parser's message and the file name).
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise InputNotFound(f"{p}: no such spec file")
+    text = p.read_text(encoding="utf-8")
+    try:
+        if p.suffix.lower() == ".json":
+            import json
+
+            return json.loads(text)
+        import tomllib
+
+        return tomllib.loads(text)
+    except (ValueError, UnicodeDecodeError) as exc:  # JSONDecodeError and TOMLDecodeError are ValueErrors
+        raise InvalidSpec("(file)", f"{p.name} cannot be parsed: {exc}") from None

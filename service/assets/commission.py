@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import json
 import logging
-import shutil
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -263,20 +262,18 @@ def run_commissioning(
     if asset.baseline_relative:
         table = relative_table(table, train_baseline)
     model_id = model_id_for(asset_id, job.id)
-    tmp = Path(registry.dir) / f".training-{job.id}"
-    if tmp.exists():
-        shutil.rmtree(tmp, ignore_errors=True)
-    try:
-        card = train(table, tmp, features=asset.features, seed=int(spec.get("seed", 0)))
-        envelope = Envelope(
-            speed_rpm=tuple(asset.envelope.speed_rpm),
-            torque_nm=tuple(asset.envelope.torque_nm),
-            sample_rate_hz=(asset.sensor.sample_rate_hz, asset.sensor.sample_rate_hz),
-            quantity=asset.sensor.quantity,
-            unit=asset.sensor.unit_si,
-        )
+    envelope = Envelope(
+        speed_rpm=tuple(asset.envelope.speed_rpm),
+        torque_nm=tuple(asset.envelope.torque_nm),
+        sample_rate_hz=(asset.sensor.sample_rate_hz, asset.sensor.sample_rate_hz),
+        quantity=asset.sensor.quantity,
+        unit=asset.sensor.unit_si,
+    )
+
+    def make(folder: Path) -> dict:
+        card = train(table, folder, features=asset.features, seed=int(spec.get("seed", 0)))
         card = _finish_card(
-            tmp,
+            folder,
             {
                 "envelope": envelope.to_dict(),
                 "features_used": [f["name"] for f in card.get("features", [])],
@@ -285,12 +282,10 @@ def run_commissioning(
                 "asset": {"id": asset_id, "commission_job_id": job.id, "record_s": asset.sensor.record_s},
             },
         )
-        write_service_info(tmp, ds.to_dict(), job.id)
-        ctx.check()
-        registry.add_dir(model_id, tmp)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+        write_service_info(folder, ds.to_dict(), job.id)
+        return card
+
+    card = registry.build(model_id, job.id, make, check=ctx.check)
     assets.set_baseline(asset_id, baseline.to_bytes())
     assets.set_model(asset_id, model_id, spec=asset, commission_job_id=job.id)
     removed = _drop_shards(out)

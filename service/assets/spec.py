@@ -14,21 +14,20 @@ conversion of the asset routes and the CLI.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
-from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
 import simcore
 from service.diagnosis.signal import SAMPLE_RATE_HZ, SPEED_RPM, UNITS, default_unit
-from service.exceptions import InputNotFound, InvalidInput, InvalidSpec
+from service.exceptions import InvalidInput, InvalidSpec
 from service.scenarios import DEFAULT_PRESET
+from service.storage import read_spec_file
 
 __all__ = [
     "FEATURE_SETS",
@@ -227,9 +226,7 @@ class Alarms:
         alert = _number("alarms.alert_probability", self.alert_probability, lo=0.0, hi=1.0)
         alarm = _number("alarms.alarm_probability", self.alarm_probability, lo=0.0, hi=1.0)
         if alarm < alert:
-            raise InvalidSpec(
-                "alarms.alarm_probability", f"must be >= alert_probability ({alert:g}), got {alarm:g}"
-            )
+            raise InvalidSpec("alarms.alarm_probability", f"must be >= alert_probability ({alert:g}), got {alarm:g}")
         object.__setattr__(self, "alert_probability", alert)
         object.__setattr__(self, "alarm_probability", alarm)
 
@@ -464,27 +461,12 @@ def merge_patch(target: Any, patch: Any) -> Any:
 
 def load_asset_spec(path: str | os.PathLike) -> AssetSpec:
     """Read an asset spec from a ``.toml`` or ``.json`` file; errors name the file and the field."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputNotFound(f"{p}: no such spec file")
-    text = p.read_text(encoding="utf-8")
-    try:
-        if p.suffix.lower() == ".json":
-            data = json.loads(text)
-        else:
-            import tomllib
-
-            data = tomllib.loads(text)
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise InvalidSpec("(file)", f"{p.name} cannot be parsed: {exc}") from None
-    return AssetSpec.from_dict(data)
+    return AssetSpec.from_dict(read_spec_file(path))
 
 
 # -- RFC 3339 times ------------------------------------------------------------------------------------------
 
-_RFC3339 = re.compile(
-    r"^(\d{4})-(\d{2})-(\d{2})[Tt ](\d{2}):(\d{2}):(\d{2})(?:\.(\d{1,9}))?([Zz]|[+-]\d{2}:\d{2})$"
-)
+_RFC3339 = re.compile(r"^(\d{4})-(\d{2})-(\d{2})[Tt ](\d{2}):(\d{2}):(\d{2})(?:\.(\d{1,9}))?([Zz]|[+-]\d{2}:\d{2})$")
 _NS = 1_000_000_000
 #: Latest time an int64 of nanoseconds since the epoch holds (2262-04-11).
 _MAX_NS = 2**63 - 1
@@ -495,9 +477,7 @@ def parse_time(value: str, name: str = "time") -> int:
     exactly (up to 9 fractional digits); InvalidInput naming ``name`` otherwise (1970 to 2262)."""
     m = _RFC3339.match(value) if isinstance(value, str) else None
     if m is None:
-        raise InvalidInput(
-            f"{name} must be an RFC 3339 time with an offset, e.g. 2025-01-01T12:00:00Z, got {value!r}"
-        )
+        raise InvalidInput(f"{name} must be an RFC 3339 time with an offset, e.g. 2025-01-01T12:00:00Z, got {value!r}")
     y, mo, d, h, mi, s, frac, tz = m.groups()
     try:
         offset = "+00:00" if tz in "Zz" else tz

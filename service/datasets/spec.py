@@ -23,13 +23,11 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -37,7 +35,7 @@ import orjson
 
 import classifier
 import simcore
-from service.exceptions import InputNotFound, InvalidSpec, LimitExceeded
+from service.exceptions import InvalidSpec, LimitExceeded
 from service.scenarios import (
     DEFAULT_CRACK_ANGLE_DEG,
     DEFAULT_PRESET,
@@ -45,6 +43,7 @@ from service.scenarios import (
     base_scenario,
     build_scenario,
 )
+from service.storage import read_spec_file
 
 __all__ = [
     "STATES",
@@ -110,9 +109,7 @@ class Distribution:
     @property
     def extremes(self) -> tuple[float, ...]:
         """The values to validate: the range ends, or every candidate."""
-        return (
-            (min(self.values), max(self.values)) if self.kind in ("uniform", "log_uniform") else self.values
-        )
+        return (min(self.values), max(self.values)) if self.kind in ("uniform", "log_uniform") else self.values
 
     def to_json(self) -> Any:
         """Canonical JSON form (what :meth:`parse` reads back)."""
@@ -143,8 +140,7 @@ class Distribution:
             if len(raw) != 2:
                 raise InvalidSpec(
                     name,
-                    f"a list is a range [min, max]; got {len(raw)} items (use {{values = [..]}} "
-                    "for a list of values)",
+                    f"a list is a range [min, max]; got {len(raw)} items (use {{values = [..]}} for a list of values)",
                 )
             raw = {"min": raw[0], "max": raw[1]}
         if isinstance(raw, Mapping):
@@ -181,9 +177,7 @@ def _snr_choices(raw: Any) -> tuple[float | None, ...]:
     if isinstance(raw, (int, float)) and not isinstance(raw, bool):
         raw = [raw]
     if not isinstance(raw, (list, tuple)) or not raw:
-        raise InvalidSpec(
-            "snr_db", f'must be a non-empty list of SNRs in dB ("none" = noiseless), got {raw!r}'
-        )
+        raise InvalidSpec("snr_db", f'must be a non-empty list of SNRs in dB ("none" = noiseless), got {raw!r}')
     out: list[float | None] = []
     for v in raw:
         if v is None or (isinstance(v, str) and v.lower() in ("none", "noiseless", "null")):
@@ -293,40 +287,26 @@ class DatasetSpec:
     model: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
-        if (
-            not isinstance(self.name, str)
-            or not self.name
-            or not all(c.isalnum() or c in "_-." for c in self.name)
-        ):
-            raise InvalidSpec(
-                "name", f"must be a non-empty name of letters, digits, _ - . ; got {self.name!r}"
-            )
+        if not isinstance(self.name, str) or not self.name or not all(c.isalnum() or c in "_-." for c in self.name):
+            raise InvalidSpec("name", f"must be a non-empty name of letters, digits, _ - . ; got {self.name!r}")
         _integer("n_signals", self.n_signals, 1, _MAX_SIGNALS)
         _integer("shard_size", self.shard_size, 1, 100_000)
         _integer("seed", self.seed, 0, 2**63 - 1)
         _real("duration_s", self.duration_s, 1e-3, 600.0)
         _real("sample_rate_hz", self.sample_rate_hz, 100.0, 1e6)
         if self.preset not in simcore.PRESETS:
-            raise InvalidSpec(
-                "preset", f"must be one of {', '.join(sorted(simcore.PRESETS))}, got {self.preset!r}"
-            )
+            raise InvalidSpec("preset", f"must be one of {', '.join(sorted(simcore.PRESETS))}, got {self.preset!r}")
         if self.quantity not in QUANTITY_CHANNELS:
-            raise InvalidSpec(
-                "quantity", f"must be one of {', '.join(QUANTITY_CHANNELS)}, got {self.quantity!r}"
-            )
+            raise InvalidSpec("quantity", f"must be one of {', '.join(QUANTITY_CHANNELS)}, got {self.quantity!r}")
         if self.sample_format not in _SAMPLE_FORMATS:
             raise InvalidSpec(
                 "sample_format", f"must be one of {', '.join(_SAMPLE_FORMATS)}, got {self.sample_format!r}"
             )
         if not self.channels or len(set(self.channels)) != len(self.channels):
-            raise InvalidSpec(
-                "channels", f"must be a non-empty list of distinct channels, got {list(self.channels)}"
-            )
+            raise InvalidSpec("channels", f"must be a non-empty list of distinct channels, got {list(self.channels)}")
         for c in self.channels:
             if c not in simcore.CHANNEL_UNITS:
-                raise InvalidSpec(
-                    "channels", f"unknown channel {c!r}; channels are {', '.join(simcore.CHANNEL_UNITS)}"
-                )
+                raise InvalidSpec("channels", f"unknown channel {c!r}; channels are {', '.join(simcore.CHANNEL_UNITS)}")
         if QUANTITY_CHANNELS[self.quantity] not in self.channels:
             raise InvalidSpec(
                 "channels",
@@ -567,20 +547,7 @@ _SIMCORE_FIELDS = {
 
 def load_spec(path: str | os.PathLike) -> DatasetSpec:
     """Read a spec from a ``.toml`` or ``.json`` file; errors name the file and the field."""
-    p = Path(path)
-    if not p.is_file():
-        raise InputNotFound(f"{p}: no such spec file")
-    text = p.read_text(encoding="utf-8")
-    try:
-        if p.suffix.lower() == ".json":
-            data = json.loads(text)
-        else:
-            import tomllib
-
-            data = tomllib.loads(text)
-    except (ValueError, UnicodeDecodeError) as exc:  # JSONDecodeError and TOMLDecodeError are ValueErrors
-        raise InvalidSpec("(file)", f"{p.name} cannot be parsed: {exc}") from None
-    return DatasetSpec.from_dict(data)
+    return DatasetSpec.from_dict(read_spec_file(path))
 
 
 def _size(n: float) -> str:

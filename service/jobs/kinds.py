@@ -22,6 +22,7 @@ from typing import Any
 from service.datasets.executor import SharedExecutor
 from service.exceptions import Conflict
 from service.models.default import write_service_info
+from service.models.registry import STAGING_PREFIX
 
 from .runner import JobContext, Runner
 from .store import ACTIVE, Job
@@ -37,7 +38,7 @@ __all__ = [
 log = logging.getLogger("gearcm.jobs")
 
 #: Prefix of the folder a training job writes its model to before it moves into the registry.
-TRAINING_PREFIX = ".training-"
+TRAINING_PREFIX = STAGING_PREFIX
 #: Seconds between two looks of the watcher at the job store.
 _WATCH_S = 0.25
 
@@ -207,22 +208,18 @@ def training_runner(settings, registry) -> Runner:
         with contextlib.suppress(Exception):
             sweep_training_folders(registry.dir, ctx.store)
         model_id = spec.get("model_id") or f"m-{job.id}"
-        tmp = Path(registry.dir) / f"{TRAINING_PREFIX}{job.id}"
-        if tmp.exists():  # left by an earlier attempt
-            shutil.rmtree(tmp, ignore_errors=True)
-        try:
+
+        def make(folder: Path) -> dict:
             card = train(
                 settings.datasets_dir / dataset_id,
-                tmp,
+                folder,
                 features=spec.get("features", "all"),
                 seed=int(spec.get("seed", 0)),
             )
-            write_service_info(tmp, dataset.spec, dataset_id)
-            ctx.check()
-            registry.add_dir(model_id, tmp)
-        finally:
-            if tmp.exists():  # the model did not move into the registry
-                shutil.rmtree(tmp, ignore_errors=True)
+            write_service_info(folder, dataset.spec, dataset_id)
+            return card
+
+        card = registry.build(model_id, job.id, make, check=ctx.check)
         if spec.get("activate"):
             registry.activate(model_id)
         ctx.progress(1, 1)

@@ -30,7 +30,6 @@ import hashlib
 import json
 import math
 import os
-import shutil
 import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -554,7 +553,7 @@ def run_recordings_training(job, ctx, settings, registry) -> dict[str, Any]:
     """The work of a ``training`` job whose spec has ``recording_ids`` (recordings of the service's catalog):
     :func:`train_from_recordings` into a temporary folder of the registry, then the model joins the registry (and
     becomes active if the spec says ``activate``). The temporary folder is removed whatever happens."""
-    from service.jobs.kinds import TRAINING_PREFIX, sweep_training_folders
+    from service.jobs.kinds import sweep_training_folders
     from service.recording import recording_path
 
     spec = job.spec
@@ -564,13 +563,11 @@ def run_recordings_training(job, ctx, settings, registry) -> dict[str, Any]:
     with contextlib.suppress(Exception):
         sweep_training_folders(registry.dir, ctx.store)
     model_id = spec.get("model_id") or f"m-{job.id}"
-    tmp = Path(registry.dir) / f"{TRAINING_PREFIX}{job.id}"
-    if tmp.exists():  # left by an earlier attempt
-        shutil.rmtree(tmp, ignore_errors=True)
-    try:
-        card = train_from_recordings(
+
+    def make(folder: Path) -> dict:
+        return train_from_recordings(
             paths,
-            tmp,
+            folder,
             channel=spec.get("channel"),
             window_s=float(spec.get("window_s", 1.0)),
             features=spec.get("features", "time"),
@@ -579,11 +576,8 @@ def run_recordings_training(job, ctx, settings, registry) -> dict[str, Any]:
             teeth=spec.get("teeth"),
             seed=int(spec.get("seed", 0)),
         )
-        ctx.check()
-        registry.add_dir(model_id, tmp)
-    finally:
-        if tmp.exists():  # the model did not move into the registry
-            shutil.rmtree(tmp, ignore_errors=True)
+
+    card = registry.build(model_id, job.id, make, check=ctx.check)
     if spec.get("activate"):
         registry.activate(model_id)
     ctx.progress(1, 1)

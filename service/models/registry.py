@@ -17,9 +17,10 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import orjson
 
@@ -32,6 +33,7 @@ from .envelope import Envelope
 __all__ = ["DEFAULT_TEETH", "MODEL_FILE", "LoadedModel", "ModelRegistry"]
 
 log = logging.getLogger("gearcm.diagnosis")
+T = TypeVar("T")
 
 #: Pinion teeth assumed when a model card does not say (the ``paper`` preset).
 DEFAULT_TEETH = 55
@@ -40,6 +42,8 @@ _CARD_FILE = "model_card.json"
 _ACTIVE_FILE = "active.json"
 #: Written by the service next to the card: the dataset job and the pinion teeth of its gear preset.
 _SERVICE_FILE = "service.json"
+#: Prefix of the folders where models are made before they join the registry (:meth:`ModelRegistry.build`).
+STAGING_PREFIX = ".training-"
 #: Longest model id.
 _MAX_ID = 128
 _LOCK_FILE = ".registry.lock"
@@ -193,6 +197,29 @@ class ModelRegistry:
             shutil.rmtree(tmp, ignore_errors=True)
             raise
         return target
+
+    def build(
+        self, model_id: str, staging: str, make: Callable[[Path], T], *, check: Callable[[], None] | None = None
+    ) -> T:
+        """Make a model folder in the staging folder ``.training-<staging>`` of the registry, then move it in as
+        ``model_id``.
+
+        ``make(folder)`` writes the model there and returns what the caller wants back (a card); ``check`` runs
+        between the two (a job's cancel check). The staging folder is emptied first (left by an earlier
+        attempt) and removed whatever happens, so a failed or cancelled job leaves nothing behind.
+        """
+        tmp = self.dir / f"{STAGING_PREFIX}{staging}"
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+        try:
+            out = make(tmp)
+            if check is not None:
+                check()
+            self.add_dir(model_id, tmp)
+        finally:
+            if tmp.exists():  # the model did not move into the registry
+                shutil.rmtree(tmp, ignore_errors=True)
+        return out
 
     def add_dir(self, model_id: str, folder: str | os.PathLike) -> Path:
         """Move a folder holding ``model.skops`` (and a card) into the registry as ``model_id``."""

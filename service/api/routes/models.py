@@ -28,10 +28,9 @@ _TRAIN_CONFLICT = {
 }
 
 
-class TrainRequest(BaseModel):
-    dataset_id: str = Field(description="Id of a succeeded dataset job")
-    features: Literal["all", "paper"] = Field("all", description="All features, or the paper's three")
-    seed: int = Field(0, ge=0, le=2**31 - 1, description="Seed of the split and the model")
+class _NewModel(BaseModel):
+    """What every training request has: the new model's id and whether it becomes active."""
+
     model_id: str | None = Field(
         None,
         pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,127}$",
@@ -46,20 +45,19 @@ class TrainRequest(BaseModel):
             raise ValueError(f"{value!r} is reserved ({', '.join(sorted(RESERVED_IDS))})")
         return value
 
+
+class TrainRequest(_NewModel):
+    dataset_id: str = Field(description="Id of a succeeded dataset job")
+    features: Literal["all", "paper"] = Field("all", description="All features, or the paper's three")
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="Seed of the split and the model")
+
     model_config = {
         "extra": "forbid",
         "json_schema_extra": {"examples": [{"dataset_id": "d20250101T120000-3f9a1c", "activate": True}]},
     }
 
 
-_MODEL_ID_FIELD = Field(
-    None,
-    pattern=r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,127}$",
-    description="Id of the new model (default m-<job id>)",
-)
-
-
-class RecordingsTrainRequest(BaseModel):
+class RecordingsTrainRequest(_NewModel):
     """Train on labelled recordings of the service (``GET /v1/recordings``), cut into windows of one channel."""
 
     recording_ids: list[str] = Field(
@@ -82,15 +80,6 @@ class RecordingsTrainRequest(BaseModel):
     )
     teeth: int | None = Field(None, ge=1, le=10000, description="features 'all': pinion teeth")
     seed: int = Field(0, ge=0, le=2**31 - 1, description="Seed of the held-out folds and the model")
-    model_id: str | None = _MODEL_ID_FIELD
-    activate: bool = Field(False, description="Make the model active when it is trained")
-
-    @field_validator("model_id")
-    @classmethod
-    def _not_reserved(cls, value: str | None) -> str | None:
-        if value in RESERVED_IDS:
-            raise ValueError(f"{value!r} is reserved ({', '.join(sorted(RESERVED_IDS))})")
-        return value
 
     @field_validator("recording_ids")
     @classmethod
