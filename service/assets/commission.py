@@ -307,7 +307,7 @@ def run_commissioning(
 def _drop_shards(out: Path) -> int:
     """Remove the dataset's MCAP shards (the features are all the model needs); returns how many."""
     removed = 0
-    for p in out.glob("*.mcap"):
+    for p in out.rglob("*.mcap"):  # generate() writes them under shards/
         try:
             p.unlink()
             removed += 1

@@ -152,7 +152,9 @@ def test_commissioning_end_to_end(tmp_path):
     card = registry.card(model_id)
     assert card["envelope"]["speed_rpm"] == [450.0, 550.0] and card["baseline_relative"] is True
     assert "rms" in card["features_used"]
-    assert not list((tmp_path / "datasets" / job.id).glob("*.mcap"))
+    assert result["shards_removed"] == 240 // 50 + 1  # shards of 50 signals, under shards/
+    assert not list((tmp_path / "datasets" / job.id).rglob("*.mcap"))
+    assert (tmp_path / "datasets" / job.id / "features.parquet").is_file()
     loaded = registry.load(model_id)
     assert loaded.teeth == 31
     diagnoser = Diagnoser(registry, 10**7)
