@@ -29,7 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import brentq
-from scipy.stats import chi2, norm
+from scipy.special import chdtrc, chdtri
+from scipy.stats import norm
 
 from .exceptions import InvalidSignal
 from .features import SHAFT_ORDERS_REMOVED, _check_gear, _check_signal, tsa_features
@@ -152,6 +153,7 @@ def _kernel_response() -> tuple[np.ndarray, np.ndarray]:
     return nu[keep], response[keep]
 
 
+@functools.lru_cache(maxsize=64)
 def _resampling_gains(
     n_orders: int, shaft_hz: float, sample_rate_hz: float, m_in: int
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -163,6 +165,8 @@ def _resampling_gains(
     ``g_k = Σ_j K(ν_k + j·μ)²`` with ``μ = m_in·f_r/fs`` the angle sampling rate in cycles per sample (aliases of
     the ``m_in`` angle samples per revolution). Measured against 60 records of white noise at 400, 500 and
     587 r/min: ``g_k`` agrees to within the 1 % standard error (``docs/evidence.md``).
+
+    Cached (records of one operating point share their speed); the arrays are read-only.
     """
     nu_tab, k_tab = _kernel_response()
     p_tab = k_tab * k_tab
@@ -171,8 +175,12 @@ def _resampling_gains(
     noise = np.zeros(n_orders)
     j_max = int(math.ceil(_NU_MAX / mu)) + 1
     for j in range(-j_max, j_max + 1):
+        if j * mu > _NU_MAX or j * mu + nu[-1] < -_NU_MAX:
+            continue  # every |ν_k + j·μ| beyond the table: the gain there is 0
         noise += np.interp(np.abs(nu + j * mu), nu_tab, p_tab, right=0.0)
-    return np.interp(nu, nu_tab, k_tab, right=0.0), noise
+    tone = np.interp(nu, nu_tab, k_tab, right=0.0)
+    tone.flags.writeable = noise.flags.writeable = False
+    return tone, noise
 
 
 def _tacho_constant_speed(n_samples: int, sample_rate_hz: float, tacho) -> tuple[float, float] | None:
@@ -266,6 +274,38 @@ def _record_noise(
     sync = 2.0 * float(np.sum(np.abs(spectrum[1 : top + 1]) ** 2 / h2)) / m**2
     kept = float(np.sum(gain[1 : top + 1] / h2)) / (n_rev * nyquist)
     return max(variance - sync, 0.0) / max(1.0 - kept, 1e-3)
+
+
+def _reusable_points(tsa: TSA, n_samples: int, fs: float, shaft_hz: float | None, min_points: int) -> int | None:
+    """The points per revolution of the TSA that :meth:`AngleAverage.add` would compute of a record of
+    ``n_samples`` at the constant speed ``shaft_hz`` (``min_points_per_rev = min_points``), if ``tsa`` has at least
+    as many: ``tsa`` then gives the same record spectrum (the TSA resamples at the same angles whatever its
+    points per revolution, and its zero-padded order spectrum scales by a power of two, exactly); else None.
+
+    Raises
+    ------
+    InvalidSignal
+        ``tsa`` is not a TSA of such a record: other revolutions, mean speed or Nyquist order (relative 1e-9).
+    """
+    if not isinstance(tsa, TSA):
+        raise InvalidSignal(f"tsa must be a classifier.tsa.TSA, got {type(tsa).__name__}")
+    starts = revolution_times(n_samples, fs, shaft_hz=shaft_hz, edge_samples=EDGE_SAMPLES)
+    periods = np.diff(starts)
+    n_rev = periods.shape[0]
+    hz = n_rev / float(starts[-1] - starts[0])
+    nyquist = 0.5 * fs * float(periods.min())
+    if not (
+        tsa.n_revolutions == n_rev
+        and math.isclose(tsa.shaft_hz, hz, rel_tol=1e-9)
+        and math.isclose(tsa.nyquist_order, nyquist, rel_tol=1e-9)
+    ):
+        raise InvalidSignal(
+            f"tsa is not this record's at shaft_hz={shaft_hz!r}: it averages {tsa.n_revolutions} revolutions at "
+            f"{tsa.shaft_hz:.9g} Hz (Nyquist order {tsa.nyquist_order:.6g}), the record holds {n_rev} at {hz:.9g} Hz "
+            f"(Nyquist order {nyquist:.6g})"
+        )
+    needed = points_per_revolution(min_points, float(periods.max()) * fs)
+    return needed if tsa.points_per_rev >= needed else None
 
 
 # ----------------------------------------------------------------------------------------- the average
@@ -363,6 +403,7 @@ class AngleAverage:
         shaft_hz: float | None = None,
         tacho: np.ndarray | None = None,
         start_angle_rad: float | None = None,
+        tsa: TSA | None = None,
     ) -> EvidenceUpdate:
         """Average one record in.
 
@@ -381,6 +422,12 @@ class AngleAverage:
             otherwise by the pulses themselves (:func:`classifier.tsa.time_synchronous_average`).
         start_angle_rad : float, optional
             Pinion angle (rad) at the first sample, in the tacho's convention (0 where the tacho rises).
+        tsa : classifier.tsa.TSA, optional
+            This record's TSA at the constant speed ``shaft_hz``, already computed (by
+            ``extract_features(..., return_tsa=True)`` or :func:`classifier.tsa.time_synchronous_average`), so
+            that it is not computed again: the average is then the same as without it. Used when it has at least
+            the points per revolution the average needs, else the record's TSA is computed anew. Not with a
+            ``tacho`` (the average follows the tacho's pulses, or the line fitted through them).
 
         Returns
         -------
@@ -390,7 +437,8 @@ class AngleAverage:
         ------
         InvalidSignal
             The record cannot be averaged (see :func:`classifier.tsa.time_synchronous_average`), is constant, or
-            ``start_angle_rad`` is not a finite number.
+            ``start_angle_rad`` is not a finite number; a ``tsa`` with a ``tacho``, or one that is not this
+            record's at ``shaft_hz`` (other revolutions, speed or Nyquist order).
         """
         x, fs = _check_signal(x, sample_rate_hz)
         tacho_fit = False
@@ -405,13 +453,25 @@ class AngleAverage:
         if not variance > 0.0:
             raise InvalidSignal(f"signal is constant (value {float(x[0]):.6g}, zero variance): no vibration to average")
         min_points = self._m or 8 * self.teeth * self.mesh_harmonics
+        points = None  # the points per revolution of the record's own TSA
+        if tsa is not None:
+            if tacho is not None:
+                raise InvalidSignal(
+                    "tsa cannot be given with a tacho: the average follows the tacho's pulses (or the line fitted "
+                    "through them), so it computes the record's TSA itself"
+                )
+            points = _reusable_points(tsa, x.shape[0], fs, shaft_hz, min_points)
+            if points is None:
+                tsa = None
         if tacho is not None:
             fit = _tacho_constant_speed(x.shape[0], fs, tacho)
             if fit is not None:
                 (shaft_hz, start), tacho, tacho_fit = fit, None, True
-        tsa = time_synchronous_average(x, fs, shaft_hz=shaft_hz, tacho=tacho, min_points_per_rev=min_points)
+        if tsa is None:
+            tsa = time_synchronous_average(x, fs, shaft_hz=shaft_hz, tacho=tacho, min_points_per_rev=min_points)
+            points = tsa.points_per_rev
         if not self._m:
-            self._m = tsa.points_per_rev
+            self._m = points
         if self._spec_sum.shape[0] == 0:
             self._spec_sum = np.zeros(self._m // 2 + 1, dtype=np.complex128)
             self._noise_profile = np.zeros(self._m // 2 + 1)
@@ -422,8 +482,9 @@ class AngleAverage:
         max_order = min(tsa.max_order, m // 2 - 1)
         spec[max_order + 1 :] = 0.0
         r = tsa.n_revolutions
-        m_in = min(points_per_revolution(8, fs / tsa.shaft_hz), tsa.points_per_rev)
+        m_in = min(points_per_revolution(8, fs / tsa.shaft_hz), points)  # as for the record's own TSA
         tone, gain = _resampling_gains(n_bins, tsa.shaft_hz, fs, m_in)
+        gain = gain.copy()
         gain[max_order + 1 :] = 0.0
         noise = _record_noise(variance, spec, tone, gain, r, tsa.nyquist_order, max_order)
 
@@ -800,8 +861,9 @@ def residual_change_test(
     if w is None or np.all(w == w[0]):
         scale = 1.0 if w is None else float(w[0])
         statistic = scale * float(np.sum(terms))
-        threshold = scale * float(chi2.isf(alpha, 2 * k_used))
-        p_value = float(chi2.sf(statistic / scale, 2 * k_used))
+        # chi-square quantile and tail: what scipy.stats.chi2.isf and .sf return, without their generic wrapper
+        threshold = scale * float(chdtri(2 * k_used, alpha))
+        p_value = float(chdtrc(2 * k_used, statistic / scale))
     else:
         statistic = float(np.sum(w * terms))
         threshold = _weighted_chi2_isf(alpha, w)

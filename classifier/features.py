@@ -351,7 +351,8 @@ def extract_features(
     n_sideband: int = 3,
     mesh_harmonics: int = 3,
     feature_set: str = "all",
-) -> dict[str, float]:
+    return_tsa: bool = False,
+) -> dict[str, float] | tuple[dict[str, float], TSA | None]:
     """The condition features of one record: all of them, or the raw-record ones only.
 
     Parameters
@@ -375,12 +376,19 @@ def extract_features(
         ``"all"``: every feature of :data:`FEATURE_NAMES`. ``"time"``: only :data:`TIME_FEATURES`, from the raw
         record; ``shaft_hz``, ``tacho``, ``teeth``, ``n_sideband`` and ``mesh_harmonics`` are then not used, and
         any sample rate and record length (≥ 2 samples) works.
+    return_tsa : bool
+        Also return the record's time-synchronous average, so that a caller that needs it too (e.g.
+        :meth:`classifier.AngleAverage.add`, ``tsa=``) does not compute it again.
 
     Returns
     -------
     dict[str, float]
         Feature name -> value, in :data:`FEATURE_NAMES` (or :data:`TIME_FEATURES`) order; units from
         :func:`feature_units`.
+    (dict[str, float], TSA or None)
+        With ``return_tsa``: the features and the TSA they were computed from
+        (:func:`classifier.tsa.time_synchronous_average` with ``min_points_per_rev = 8·teeth·mesh_harmonics``);
+        None for ``"time"``.
 
     Raises
     ------
@@ -393,7 +401,8 @@ def extract_features(
         raise InvalidSignal(f"feature_set must be one of {FEATURE_SETS}, got {feature_set!r}")
     x, fs = _check_signal(x, sample_rate_hz)
     if feature_set == "time":
-        return _time_features(x)[0]
+        out = _time_features(x)[0]
+        return (out, None) if return_tsa else out
     _check_gear(teeth, n_sideband, mesh_harmonics)
     out, variance = _time_features(x)
     tsa = time_synchronous_average(
@@ -408,7 +417,7 @@ def extract_features(
             signal_variance=variance,
         )
     )
-    return out
+    return (out, tsa) if return_tsa else out
 
 
 class GearFeatures(TransformerMixin, BaseEstimator):

@@ -26,7 +26,6 @@ Stored as the asset's ``baseline`` blob: versioned JSON (``to_bytes``/``from_byt
 from __future__ import annotations
 
 import dataclasses
-import functools
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -36,7 +35,6 @@ import orjson
 
 from classifier import (
     TIME_FEATURES,
-    AngleAverage,
     ClassifierError,
     HealthyBaseline,
     Novelty,
@@ -75,31 +73,6 @@ def _windows(path: Path, channel: str | None, quantity: str, window_s: float):
             yield x_si, info.sample_rate_hz, speed, torque
 
 
-@functools.lru_cache(maxsize=64)
-def _healthy_average(asset_json: bytes, speed_rpm: float, torque_nm: float) -> AngleAverage:
-    import simcore
-    from service.datasets.spec import QUANTITY_CHANNELS
-    from service.scenarios import ScenarioInputs, base_scenario, build_scenario
-
-    asset = AssetSpec.from_dict(orjson.loads(asset_json))
-    base = base_scenario(asset.preset, gear=dict(asset.gear), model=dict(asset.model))
-    inputs = ScenarioInputs(
-        preset=asset.preset,
-        speed_rpm=speed_rpm,
-        torque_nm=torque_nm,
-        duration_s=asset.sensor.record_s,
-        sample_rate_hz=asset.sensor.sample_rate_hz,
-    )
-    sig = simcore.simulate(build_scenario(inputs, base))
-    avg = AngleAverage(base.gear.teeth_pinion)
-    avg.add(
-        sig.channels[QUANTITY_CHANNELS[asset.sensor.quantity]].samples,
-        sig.sample_rate_hz,
-        tacho=sig.channels["tacho"].samples,
-    )
-    return avg
-
-
 @dataclasses.dataclass(frozen=True)
 class AssetBaseline:
     """The healthy baseline of one asset (see the module docstring).
@@ -113,16 +86,12 @@ class AssetBaseline:
         Fitted on healthy time-domain features.
     recording_ids : tuple of str
         The recordings it was made from (``recordings`` source).
-    asset : dict or None
-        The asset's spec (``AssetSpec.to_dict``) of a ``synthetic`` baseline: what :meth:`tsa_spectrum`
-        simulates.
     """
 
     source: str
     levels: HealthyBaseline
     novelty: NoveltyDetector
     recording_ids: tuple[str, ...] = ()
-    asset: dict | None = dataclasses.field(default=None, compare=False)
 
     # -- building -----------------------------------------------------------------------------------------
 
@@ -159,7 +128,7 @@ class AssetBaseline:
         normal = table.states == "normal"
         X = np.column_stack([table.columns[f].astype(np.float64)[normal] for f in TIME_FEATURES])
         novelty = NoveltyDetector(p=NOVELTY_P).fit(X, feature_names=TIME_FEATURES)
-        return cls("synthetic", levels, novelty, asset=asset.to_dict())
+        return cls("synthetic", levels, novelty)
 
     @classmethod
     def from_recordings(
@@ -218,21 +187,13 @@ class AssetBaseline:
         """Distance from the healthy rows and which feature moved (:class:`classifier.Novelty`)."""
         return self.novelty.score(features)
 
-    def tsa_spectrum(self, speed_rpm: float, torque_nm: float) -> AngleAverage | None:
-        """The healthy gear's angle average at this operating point, for the residual change test.
-
-        A ``synthetic`` baseline simulates it: one noiseless record of the asset's healthy gear at exactly this
-        speed and torque, averaged in the tacho's frame (the frame of records that come with a tacho or a start
-        angle). It carries what the TSA itself leaves in the residual orders of a healthy gear (its resampling
-        error, up to −41 dB of the mesh content at a whole number of samples per revolution: docs/evidence.md),
-        which would otherwise build up into a false alarm over a minute of evidence. Cached per process and
-        operating point (0.01 r/min, 0.1 N·m). None for a baseline from recordings (they hold no tacho frame).
-        """
-        if self.source != "synthetic" or self.asset is None:
-            return None
-        return _healthy_average(
-            orjson.dumps(self.asset, option=orjson.OPT_SORT_KEYS), round(speed_rpm, 2), round(torque_nm, 1)
-        )
+    @property
+    def residual_test(self) -> bool:
+        """Whether the residual change test applies to this asset's accumulated average: yes for a synthetic
+        baseline (the simulated healthy gear leaves the residual orders empty: every pinion tooth is the same,
+        so any content there is a change); no for a baseline from recordings, since a real gear's residual
+        orders hold its manufacturing errors and the recordings give no tacho frame to subtract them in."""
+        return self.source == "synthetic"
 
     def describe(self) -> dict[str, Any]:
         """What the baseline rests on (for the model card, the job result and ``GET /v1/assets/{id}``)."""
@@ -257,7 +218,6 @@ class AssetBaseline:
                 "levels": self.levels.to_dict(),
                 "novelty": self.novelty.to_dict(),
                 "recording_ids": list(self.recording_ids),
-                "asset": self.asset,
             },
             option=orjson.OPT_SERIALIZE_NUMPY,
         )
@@ -273,7 +233,6 @@ class AssetBaseline:
                 HealthyBaseline.from_dict(d["levels"]),
                 NoveltyDetector.from_dict(d["novelty"]),
                 tuple(d.get("recording_ids") or ()),
-                d.get("asset"),
             )
         except (orjson.JSONDecodeError, KeyError, TypeError, AttributeError, ClassifierError) as exc:
             raise BaselineError(f"the stored baseline cannot be read ({type(exc).__name__}: {exc})") from None

@@ -96,16 +96,21 @@ def _angle_average_class():
     return getattr(classifier, "AngleAverage", None)
 
 
-def _change_test(average: Any, reference: np.ndarray | None) -> dict | None:
-    """``classifier.residual_change_test`` of the accumulated average against the healthy baseline's order
-    spectrum at the accumulation's operating point, as a dict (the ChangeTest fields); None without a baseline
-    spectrum (without one, any residual content of a real gear, e.g. its manufacturing errors, would count as
-    a change), on a classifier without the test, or while the average is too short to test."""
-    test = getattr(classifier, "residual_change_test", None)
-    if test is None or average is None or reference is None:
+def _change_test(average: Any, baseline: Any) -> dict | None:
+    """``classifier.residual_change_test`` of the accumulated average, as a dict (the ChangeTest fields), for an
+    asset whose baseline says the test applies (``AssetBaseline.residual_test``); None otherwise, or while the
+    average is too short to test.
+
+    The test runs against no reference: the simulated healthy gear has empty residual orders (every pinion
+    tooth is the same). A simulated healthy average in the tacho frame as the reference did worse, measured in
+    docs/assets-evaluation.md §4 (60 s at 10 dB: 0.5 mm found in 21 % against 78 % without a reference, with
+    2.3 % against 1.4 % false alarms): the TSA's resampling error depends on where each record's samples fall,
+    so one reference record does not cancel it in an average of records with other start angles.
+    """
+    if average is None or baseline is None or not baseline.residual_test:
         return None
     try:
-        result = test(average, reference)
+        result = classifier.residual_change_test(average, None)
     except classifier.ClassifierError as exc:  # e.g. fewer than 2 revolutions yet
         log.debug("no change test yet: %s", exc)
         return None
@@ -135,13 +140,6 @@ def _baseline(blob: bytes) -> Any:
 def _novelty(baseline: Any, features: Mapping[str, float]) -> dict | None:
     """The baseline's novelty score of a record (:class:`classifier.Novelty` as a dict)."""
     return _jsonable(_as_dict(baseline.novelty_of(features)))
-
-
-def _reference_spectrum(baseline: Any, speed_rpm: float, torque_nm: float) -> np.ndarray | None:
-    """The healthy order spectrum at an operating point, for the change test; None while the baseline does
-    not provide one (``AssetBaseline.tsa_spectrum``)."""
-    spectrum = getattr(baseline, "tsa_spectrum", None)
-    return None if spectrum is None else spectrum(speed_rpm, torque_nm)
 
 
 # -- the accumulated evidence of an asset --------------------------------------------------------------------
@@ -210,13 +208,16 @@ class AssetEvidence:
         novel: bool,
         tacho: np.ndarray | None,
         start_angle_rad: float | None,
+        tsa: classifier.TSA | None = None,
     ) -> None:
-        """Add one record: its samples to the average, its probabilities (None: out of distribution)."""
+        """Add one record: its samples to the average, its probabilities (None: out of distribution).
+        ``tsa``: the record's TSA at ``speed_rpm`` as its features computed it (not with a tacho), which the
+        average then does not compute again."""
         self.n_records += 1
         self.n_novel += int(bool(novel))
         if self.average is not None:
             update = self.average.add(
-                x_si, sample_rate_hz, shaft_hz=speed_rpm / 60.0, tacho=tacho, start_angle_rad=start_angle_rad
+                x_si, sample_rate_hz, shaft_hz=speed_rpm / 60.0, tacho=tacho, start_angle_rad=start_angle_rad, tsa=tsa
             )
             self.revolutions = float(update.n_revolutions)
             self.phase_source = str(update.phase_source)
@@ -585,20 +586,21 @@ def ingest(
         relative.update({k: model_input[k] for k in RELATIVE_FEATURES if k in model_input})
         return {**feats, **model_input}
 
-    diagnosis = None
+    diagnosis = record_tsa = None
     if model is not None and model.quantity == q:
         report = diagnoser.diagnose(
-            signal.samples,
+            x,  # already checked and in SI: the same features as from the samples in their unit
             fs,
             rpm,
             q,
-            signal.unit,
+            si,
             model=model,
             torque_nm=torque,
             feature_set="time" if spec.features == "time" else None,
             transform=to_relative if baseline is not None and spec.baseline_relative else None,
+            keep_tsa=tacho is None,  # the angle average takes the features' TSA (with a tacho it makes its own)
         )
-        feats, diagnosis = report.features, report.diagnosis
+        feats, diagnosis, record_tsa = report.features, report.diagnosis, report.tsa
         if reasons and diagnosis.state != "unknown":  # outside the asset's envelope, inside the model's
             diagnosis = dataclasses.replace(diagnosis, state="unknown", ood_reason="; ".join(reasons))
     else:  # nothing to diagnose with: the features alone, for the history
@@ -647,11 +649,9 @@ def ingest(
         if ev is None or not ev.within(rpm, torque, spec):
             update = "started" if ev is None else "restarted"
             ev = AssetEvidence.start(rpm, torque, time_ns, spec.teeth_pinion)
-        ev.add(x, fs, rpm, in_distribution, novel=novel, tacho=tacho, start_angle_rad=start_angle_rad)
-        reference = None
-        if row.baseline is not None:
-            reference = _reference_spectrum(_baseline(row.baseline), ev.speed_rpm, ev.torque_nm)
-        cond = condition_of(ev, spec, _change_test(ev.average, reference), update)
+        ev.add(x, fs, rpm, in_distribution, novel=novel, tacho=tacho, start_angle_rad=start_angle_rad, tsa=record_tsa)
+        baseline = _baseline(row.baseline) if row.baseline is not None else None
+        cond = condition_of(ev, spec, _change_test(ev.average, baseline), update)
         return RecordWrite(
             time_ns, received_ns, rpm, torque, record, verdict, cond, recording_id,
             asset_evidence=ev.to_bytes(), state=cond["state"], alarm=cond["alarm"], condition=cond,

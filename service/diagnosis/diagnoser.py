@@ -8,7 +8,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -16,6 +16,7 @@ import numpy as np
 from classifier import (
     STATES,
     TIME_FEATURES,
+    TSA,
     Diagnosis,
     QuantityMismatch,
     Severity,
@@ -53,6 +54,9 @@ class DiagnosisReport:
         Pinion revolutions in the signal.
     quantity, unit : str
         Quantity and SI unit the features were computed in.
+    tsa : classifier.TSA or None
+        The signal's time-synchronous average the features were computed from, when asked for
+        (``Diagnoser.diagnose(..., keep_tsa=True)``) and the feature set has one; not in :meth:`to_dict`.
     """
 
     diagnosis: Diagnosis
@@ -64,6 +68,7 @@ class DiagnosisReport:
     revolutions: float
     quantity: str
     unit: str
+    tsa: TSA | None = field(default=None, repr=False, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
         """The answer of ``POST /v1/diagnose`` (without the recording id)."""
@@ -179,6 +184,7 @@ class Diagnoser:
         torque_nm: float | None = None,
         feature_set: str | None = None,
         transform: Callable[[dict[str, float]], dict[str, float]] | None = None,
+        keep_tsa: bool = False,
     ) -> DiagnosisReport:
         """Check the signal, compute its features and diagnose it.
 
@@ -206,6 +212,9 @@ class Diagnoser:
         transform : callable, optional
             Applied to the features before the model sees them (an asset's baseline-relative features); the
             report keeps the features as measured.
+        keep_tsa : bool
+            Keep the signal's TSA in the report (:attr:`DiagnosisReport.tsa`), for a caller that needs it too (an
+            asset's angle average, ``classifier.AngleAverage.add(..., tsa=)``), so that it is computed once.
         """
         m = model or self.current()
         fs, rpm = check_signal(samples, sample_rate_hz, speed_rpm, self.max_signal_samples)
@@ -217,7 +226,9 @@ class Diagnoser:
             feature_set = "time" if set(m.model.features_) <= set(TIME_FEATURES) else "all"
         try:
             with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
-                feats = extract_features(x, fs, shaft_hz=rpm / 60.0, teeth=m.teeth, feature_set=feature_set)
+                feats, tsa = extract_features(
+                    x, fs, shaft_hz=rpm / 60.0, teeth=m.teeth, feature_set=feature_set, return_tsa=True
+                )
             feats = {k: float(v) for k, v in feats.items()}
         except (ZeroDivisionError, OverflowError, FloatingPointError) as e:
             raise InvalidInput(
@@ -237,4 +248,6 @@ class Diagnoser:
         if d.ood_reason is not None:
             d = dataclasses.replace(d, state=UNKNOWN, ood=True, severity=Severity())
         n = int(samples.shape[0])
-        return DiagnosisReport(d, m.id, feats, feature_units(si), n, n / fs, n / fs * rpm / 60.0, q, si)
+        return DiagnosisReport(
+            d, m.id, feats, feature_units(si), n, n / fs, n / fs * rpm / 60.0, q, si, tsa if keep_tsa else None
+        )

@@ -34,6 +34,7 @@ from classifier import (
     feature_units,
     residual_change_test,
 )
+from classifier import tsa as classifier_tsa
 from classifier.evidence import _tacho_constant_speed, _weighted_chi2_isf, _weighted_chi2_sf
 from classifier.tsa import EDGE_SAMPLES
 
@@ -469,3 +470,91 @@ def test_reset_forgets_the_records():
     avg.reset()
     assert avg.to_bytes() == AngleAverage(55).to_bytes()
     assert avg.n_revolutions == 0 and avg.points_per_rev is None
+
+
+# ------------------------------------------------------------------------------- the record's TSA, shared
+def _shared_and_own(avg_args: dict, records, feature_kw: dict | None = None):
+    """Two averages fed the same records, one with the TSA of each record's features (``tsa=``), one computing
+    it itself; returns both and their updates."""
+    shared, own = AngleAverage(**avg_args), AngleAverage(**avg_args)
+    updates = []
+    for x, angle in records:
+        _, tsa = extract_features(x, FS, shaft_hz=SHAFT_HZ, return_tsa=True, **(feature_kw or {}))
+        updates.append(
+            (
+                shared.add(x, FS, shaft_hz=SHAFT_HZ, start_angle_rad=angle, tsa=tsa),
+                own.add(x, FS, shaft_hz=SHAFT_HZ, start_angle_rad=angle),
+            )
+        )
+    return shared, own, updates
+
+
+def test_features_return_the_tsa_they_use():
+    """extract_features(..., return_tsa=True) gives the same features as without it, and the TSA is the one
+    they were computed from: time_synchronous_average at 8·teeth·mesh_harmonics points or more, the same
+    arrays exactly (the same function on the same input). "time" features have no TSA."""
+    x = noisy(gear()["displacement_y"][:40000], 30.0, np.random.default_rng(11))
+    feats, tsa = extract_features(x, FS, shaft_hz=SHAFT_HZ, return_tsa=True)
+    assert feats == extract_features(x, FS, shaft_hz=SHAFT_HZ)
+    ref = classifier_tsa.time_synchronous_average(x, FS, shaft_hz=SHAFT_HZ, min_points_per_rev=8 * 55 * 3)
+    assert tsa.points_per_rev == ref.points_per_rev == 4096
+    assert np.array_equal(tsa.spectrum, ref.spectrum) and tsa.n_revolutions == ref.n_revolutions
+    time_only, none = extract_features(x, FS, feature_set="time", return_tsa=True)
+    assert none is None and time_only == extract_features(x, FS, feature_set="time")
+
+
+@pytest.mark.parametrize("reference", ["start_angle", "aligned"])
+def test_shared_tsa_gives_the_same_average(reference):
+    """Adding each record with the TSA its features computed gives the state of adding it alone, for records
+    with start angles (absolute frame) and without (the first defines the frame, the others are aligned by
+    cross-correlation, which would amplify any difference). The two paths run the same TSA on the same samples
+    and the features' order spectrum differs from the average's only by a power-of-two scale, which is exact in
+    floating point: the state is bitwise equal (the bytes), so the tolerance is 0."""
+    x = noisy(gear(2.0)["displacement_y"], 20.0, np.random.default_rng(12))
+    angles = reference == "start_angle"
+    records = [(part, start_angle(first) if angles else None) for first, part in slices(x, 20000, 4)]
+    shared, own, updates = _shared_and_own({"teeth": 55}, records)
+    assert all(a == b for a, b in updates)
+    assert {u.phase_source for u, _ in updates[1:]} == {reference}
+    assert shared.to_bytes() == own.to_bytes()
+    assert shared.features() == own.features()
+    assert residual_change_test(shared) == residual_change_test(own)
+
+
+def test_shared_tsa_of_other_points_per_revolution():
+    """A TSA with more points per revolution than the average's own (the features of 10 mesh harmonics resample
+    to 8192 points, 8·55·10 > 4096; the average makes 4096, and keeps 4096 or, when told, 2048) is used, scaled
+    and truncated as the average does its own: the same bytes. One with fewer than the average needs (2048
+    points where 2462 samples per revolution make the average resample at 4096: a decimated TSA, not the one
+    the average makes) is not used: the average computes its own, and the state is again that of adding the
+    records alone, bitwise."""
+    x = noisy(gear()["displacement_y"][:60000], 30.0, np.random.default_rng(13))
+    records = [(part, start_angle(first)) for first, part in slices(x, 20000, 3)]
+    for points in (None, 2048):
+        shared, own, _ = _shared_and_own({"teeth": 55, "points_per_rev": points}, records, {"mesh_harmonics": 10})
+        assert shared.to_bytes() == own.to_bytes() and shared.points_per_rev == (points or 4096)
+    coarse, alone = AngleAverage(55), AngleAverage(55)
+    for part, angle in records:
+        small = classifier_tsa.time_synchronous_average(part, FS, shaft_hz=SHAFT_HZ, points_per_rev=2048)
+        coarse.add(part, FS, shaft_hz=SHAFT_HZ, start_angle_rad=angle, tsa=small)
+        alone.add(part, FS, shaft_hz=SHAFT_HZ, start_angle_rad=angle)
+    assert coarse.to_bytes() == alone.to_bytes() and coarse.points_per_rev == 4096
+
+
+def test_a_tsa_of_another_record_is_refused():
+    """A TSA is taken only for the record and speed it was made of: another length (other revolutions),
+    another speed (1 % off: the same revolutions at another rate), or together with a tacho (whose pulses the
+    average follows) raise InvalidSignal naming the mismatch, and the average is left as it was."""
+    sig = gear(1.0)
+    x, tacho = sig["displacement_y"], sig["tacho"]
+    _, tsa = extract_features(x[:20000], FS, shaft_hz=SHAFT_HZ, return_tsa=True)
+    avg = AngleAverage(55)
+    with pytest.raises(InvalidSignal, match="tsa is not this record's .* 8 revolutions .* holds 16"):
+        avg.add(x[:40000], FS, shaft_hz=SHAFT_HZ, tsa=tsa)
+    with pytest.raises(InvalidSignal, match="tsa is not this record's at shaft_hz"):
+        avg.add(x[:20000], FS, shaft_hz=SHAFT_HZ * 1.01, tsa=tsa)
+    with pytest.raises(InvalidSignal, match="tsa cannot be given with a tacho"):
+        avg.add(x[:20000], FS, tacho=tacho[:20000], tsa=tsa)
+    with pytest.raises(InvalidSignal, match="tsa must be a classifier.tsa.TSA"):
+        avg.add(x[:20000], FS, shaft_hz=SHAFT_HZ, tsa=tsa.spectrum)
+    assert avg.to_bytes() == AngleAverage(55).to_bytes()
