@@ -21,8 +21,9 @@ The MCAP shards of the dataset are removed once the model is trained (one 4 s re
 default 3,200 of them would keep 1 GB for nothing); the feature table, the manifest and the spec stay.
 
 Default size: :data:`DEFAULT_N_SIGNALS`, chosen from the learning curve in ``docs/assets.md`` (macro-F1 on a
-hidden test at other seeds, 4 s records at SNR >= 20 dB: 0.79 at 200 signals, 0.96 at 800, 0.98 at 1,600,
-0.99 at 3,200; ``benchmarks/bench_commissioning.py`` measures it).
+hidden test at other seeds, 4 s records at SNR >= 20 dB, baseline-relative features: 0.85 at 200 signals,
+0.96 at 800, 0.97 at 1,600, 0.988 at 3,200; ``benchmarks/bench_commissioning.py`` measures it; through the
+asset path ``gearcm study assets`` measures 0.985).
 """
 
 from __future__ import annotations

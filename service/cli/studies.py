@@ -1,4 +1,4 @@
-"""``gearcm study``: the offline studies that write a report (``realdata``, ``evaluation``).
+"""``gearcm study``: the offline studies that write a report (``realdata``, ``evaluation``, ``assets``).
 
 Paths default to the current directory's ``examples/specs`` and ``docs/``: run them from the repository root
 to rewrite the repository's reports, or point ``--specs`` and ``--doc`` elsewhere.
@@ -44,6 +44,35 @@ def _evaluation(a: argparse.Namespace) -> int:
 
     results = run_evaluation(a.out, specs_dir=a.specs, doc=a.doc, scale=a.scale, workers=a.workers)
     print(f"wrote {a.doc} and {a.out / 'results.json'} ({results['total_s']:.0f} s)")
+    return 0
+
+
+def _assets(a: argparse.Namespace) -> int:
+    from service.assets.spec import load_asset_spec
+    from service.studies.assets import StudyConfig, run_assets_study
+
+    kw = {}
+    if a.spec is not None:
+        kw["asset"] = load_asset_spec(a.spec).to_dict()
+    config = StudyConfig(
+        n_signals=a.n_signals,
+        seed=a.seed,
+        test_signals=a.test_signals,
+        ood_signals=a.ood_signals,
+        healthy_trials=a.healthy_trials,
+        cracked_trials=a.cracked_trials,
+        n_records=a.records,
+        workers=a.workers,
+        data=a.data,
+        real_sample_rate_hz=a.sample_rate_hz,
+        real_record_s=a.real_record_s,
+        real_n_signals=a.real_n_signals,
+        real_channel=a.real_channel,
+        **kw,
+    )
+    study = run_assets_study(a.out, config, doc=a.doc)
+    seconds = study.machine["seconds"]["total"]
+    print(f"wrote {a.out / 'assets-study.json'}" + (f" and {a.doc}" if a.doc else "") + f" ({seconds:.0f} s)")
     return 0
 
 
@@ -137,10 +166,120 @@ def _add_evaluation(sub) -> None:
     e.set_defaults(func=_evaluation)
 
 
+def _count(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def _add_assets(sub) -> None:
+    from service.assets.commission import DEFAULT_N_SIGNALS, MIN_N_SIGNALS
+    from service.studies.assets import StudyConfig
+
+    d = StudyConfig()
+    s = sub.add_parser(
+        "assets",
+        help="monitored assets measured at the asset level: commissioning, diagnosis, envelope, evidence (15 min)",
+        description="Commission a default asset, then measure through the asset path (AssetStore, commissioning, "
+        "ingest; no HTTP): macro-F1 of the records of a hidden test, out-of-envelope records answered unknown, "
+        "the accumulated evidence's hit and false-alarm rates, and with --data the SpectraQuest recordings "
+        "zero-shot. Writes OUT/assets-study.json and the Markdown report.",
+    )
+    s.add_argument(
+        "--out",
+        type=Path,
+        default=Path("/tmp/gearcm-assets"),
+        metavar="DIR",
+        help="working folder (jobs.sqlite3, models, datasets; default /tmp/gearcm-assets)",
+    )
+    s.add_argument(
+        "--spec",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="asset spec (TOML or JSON) to study instead of the default asset",
+    )
+    s.add_argument(
+        "--n-signals",
+        type=int,
+        default=DEFAULT_N_SIGNALS,
+        help=f"commissioning dataset size (default {DEFAULT_N_SIGNALS}; at least {MIN_N_SIGNALS})",
+    )
+    s.add_argument("--seed", type=int, default=d.seed, help="commissioning seed; the test data use other seeds")
+    s.add_argument(
+        "--test-signals",
+        type=_count,
+        default=d.test_signals,
+        help=f"hidden-test records, a fifth per SNR (default {d.test_signals})",
+    )
+    s.add_argument(
+        "--ood-signals",
+        type=_count,
+        default=d.ood_signals,
+        help=f"records per out-of-envelope condition (default {d.ood_signals})",
+    )
+    s.add_argument(
+        "--healthy-trials",
+        type=_count,
+        default=d.healthy_trials,
+        help=f"evidence trials on healthy assets (default {d.healthy_trials})",
+    )
+    s.add_argument(
+        "--cracked-trials",
+        type=_count,
+        default=d.cracked_trials,
+        help=f"evidence trials per crack size (default {d.cracked_trials})",
+    )
+    s.add_argument(
+        "--records", type=_count, default=d.n_records, help=f"records per evidence trial (default {d.n_records})"
+    )
+    s.add_argument("--workers", type=_count, default=None, help="local worker processes (default: all cores)")
+    s.add_argument(
+        "--data",
+        type=Path,
+        default=None,
+        metavar="DATA_DIR",
+        help="SpectraQuest folder (h30hz*.csv.gz, b30hz*.csv.gz): adds the real-data section",
+    )
+    s.add_argument(
+        "--sample-rate-hz",
+        type=_positive,
+        default=d.real_sample_rate_hz,
+        help="sampling rate of the real CSVs (not stated by the sources; default 20000: an assumption)",
+    )
+    s.add_argument(
+        "--real-record-s",
+        type=_positive,
+        default=d.real_record_s,
+        help=f"record (window) length of the real asset (s, default {d.real_record_s:g})",
+    )
+    s.add_argument(
+        "--real-n-signals",
+        type=int,
+        default=d.real_n_signals,
+        help=f"commissioning dataset size of the real asset (default {d.real_n_signals})",
+    )
+    s.add_argument(
+        "--real-channel",
+        default=d.real_channel,
+        choices=("a1", "a2", "a3", "a4"),
+        help=f"accelerometer channel of the real asset (default {d.real_channel})",
+    )
+    s.add_argument(
+        "--doc",
+        type=Path,
+        default=Path("docs/assets-evaluation.md"),
+        metavar="PATH",
+        help="Markdown report to write (default docs/assets-evaluation.md)",
+    )
+    s.set_defaults(func=_assets)
+
+
 def register(sub) -> None:
     p = sub.add_parser(
         "study",
-        help="offline studies that write a report: realdata, evaluation",
+        help="offline studies that write a report: realdata, evaluation, assets",
         description="Offline studies that write a Markdown report. Paths default to the current directory's "
         "examples/specs and docs/: run them from the repository root to rewrite the repository's reports, or "
         "point --specs and --doc elsewhere.",
@@ -148,3 +287,4 @@ def register(sub) -> None:
     studies = p.add_subparsers(dest="study", metavar="STUDY", required=True)
     _add_realdata(studies)
     _add_evaluation(studies)
+    _add_assets(studies)
