@@ -52,6 +52,7 @@ import orjson
 
 import classifier
 from classifier import STATES, feature_units
+from service.diagnosis.diagnoser import checked_features
 from service.diagnosis.signal import SignalInput, check_amplitude, check_signal, to_si
 from service.exceptions import InvalidInput, NotFound
 from service.models.registry import MODEL_FILE, LoadedModel, ModelRegistry
@@ -489,23 +490,9 @@ def _model_for(asset: AssetRow, registry: ModelRegistry, cache: ModelCache) -> t
 def _features(x: np.ndarray, fs: float, rpm: float, spec: AssetSpec, tacho: np.ndarray | None) -> dict[str, float]:
     """The features (SI) of a record there is no model for, computed and checked as the diagnoser does
     (degenerate signals are InvalidInput)."""
-    kw: dict[str, Any] = {"shaft_hz": rpm / 60.0, "tacho": tacho, "teeth": spec.teeth_pinion}
     if spec.features == "time":
-        kw = {"feature_set": "time"}  # needs no speed or teeth
-    try:
-        with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
-            feats = {k: float(v) for k, v in classifier.extract_features(x, fs, **kw).items()}
-    except (ZeroDivisionError, OverflowError, FloatingPointError) as e:
-        raise InvalidInput(
-            f"the features of this signal cannot be computed ({type(e).__name__}: {e}): it is numerically "
-            "degenerate (e.g. exactly periodic, or far below any sensor's resolution)"
-        ) from None
-    bad = sorted(k for k, v in feats.items() if not math.isfinite(v))
-    if bad:
-        raise InvalidInput(
-            f"the features {', '.join(bad)} of this signal are not finite: it is numerically degenerate"
-        )
-    return feats
+        return checked_features(x, fs, feature_set="time")  # needs no speed or teeth
+    return checked_features(x, fs, shaft_hz=rpm / 60.0, tacho=tacho, teeth=spec.teeth_pinion)
 
 
 def _checked_tacho(tacho: Any, n: int) -> np.ndarray | None:

@@ -28,12 +28,34 @@ from service.models.registry import LoadedModel, ModelRegistry
 
 from .signal import check_amplitude, check_signal, to_si
 
-__all__ = ["DiagnosisReport", "Diagnoser"]
+__all__ = ["DiagnosisReport", "Diagnoser", "checked_features"]
 
 log = logging.getLogger("gearcm.diagnosis")
 
 #: The state answered for a record the model cannot judge (classifier's ``unknown``).
 UNKNOWN = "unknown"
+
+
+def checked_features(x: np.ndarray, fs: float, *, return_tsa: bool = False, **options):
+    """``classifier.extract_features(x, fs, **options)`` with float values, or InvalidInput when the signal is
+    numerically degenerate (a floating-point error, or a feature that is not finite: e.g. an exactly periodic
+    signal, or one far below any sensor's resolution). With ``return_tsa``: ``(features, tsa)``."""
+    try:
+        with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+            feats, tsa = extract_features(x, fs, return_tsa=True, **options)
+    except (ZeroDivisionError, OverflowError, FloatingPointError) as e:
+        raise InvalidInput(
+            f"the features of this signal cannot be computed ({type(e).__name__}: {e}): it is "
+            "numerically degenerate (e.g. exactly periodic, or far below any sensor's resolution)"
+        ) from None
+    feats = {k: float(v) for k, v in feats.items()}
+    bad = sorted(k for k, v in feats.items() if not math.isfinite(v))
+    if bad:
+        raise InvalidInput(
+            f"the features {', '.join(bad)} of this signal are not finite: it is numerically degenerate "
+            "(e.g. exactly periodic, or far below any sensor's resolution)"
+        )
+    return (feats, tsa) if return_tsa else feats
 
 
 @dataclass(frozen=True)
@@ -224,23 +246,9 @@ class Diagnoser:
         check_amplitude(x, q, si)
         if feature_set is None:
             feature_set = "time" if set(m.model.features_) <= set(TIME_FEATURES) else "all"
-        try:
-            with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
-                feats, tsa = extract_features(
-                    x, fs, shaft_hz=rpm / 60.0, teeth=m.teeth, feature_set=feature_set, return_tsa=True
-                )
-            feats = {k: float(v) for k, v in feats.items()}
-        except (ZeroDivisionError, OverflowError, FloatingPointError) as e:
-            raise InvalidInput(
-                f"the features of this signal cannot be computed ({type(e).__name__}: {e}): it is "
-                "numerically degenerate (e.g. exactly periodic, or far below any sensor's resolution)"
-            ) from None
-        bad = sorted(k for k, v in feats.items() if not math.isfinite(v))
-        if bad:
-            raise InvalidInput(
-                f"the features {', '.join(bad)} of this signal are not finite: it is numerically degenerate "
-                "(e.g. exactly periodic, or far below any sensor's resolution)"
-            )
+        feats, tsa = checked_features(
+            x, fs, shaft_hz=rpm / 60.0, teeth=m.teeth, feature_set=feature_set, return_tsa=True
+        )
         d = m.model.diagnose(feats if transform is None else transform(feats), q, unit=si if si == m.unit else None)
         probs = dict.fromkeys(STATES, 0.0)
         probs.update(d.probabilities)
