@@ -31,6 +31,7 @@ __all__ = [
     "dataset_runner",
     "training_runner",
     "commissioning_runner",
+    "finish_training",
     "TRAINING_PREFIX",
     "sweep_training_folders",
 ]
@@ -219,19 +220,24 @@ def training_runner(settings, registry) -> Runner:
             write_service_info(folder, dataset.spec, dataset_id)
             return card
 
-        card = registry.build(model_id, job.id, make, check=ctx.check)
-        if spec.get("activate"):
-            registry.activate(model_id)
-        ctx.progress(1, 1)
-        m = card.get("metrics_held_out", {})
-        return {
-            "model_id": model_id,
-            "accuracy": m.get("accuracy"),
-            "macro_f1": m.get("macro_f1"),
-            "activated": bool(spec.get("activate")),
-        }
+        return finish_training(registry, model_id, registry.build(model_id, job.id, make, check=ctx.check), spec, ctx)
 
     return run
+
+
+def finish_training(registry, model_id: str, card: dict, spec: dict, ctx: JobContext) -> dict:
+    """The end of a training job, whatever it trained on: activate the new model if the spec says so, report
+    the job done, and return its result (the model id, its held-out accuracy and macro-F1, whether active)."""
+    if spec.get("activate"):
+        registry.activate(model_id)
+    ctx.progress(1, 1)
+    m = card.get("metrics_held_out", {})
+    return {
+        "model_id": model_id,
+        "accuracy": m.get("accuracy"),
+        "macro_f1": m.get("macro_f1"),
+        "activated": bool(spec.get("activate")),
+    }
 
 
 def commissioning_runner(settings, registry, executor: SharedExecutor, assets, recording_paths=None) -> Runner:

@@ -553,7 +553,7 @@ def run_recordings_training(job, ctx, settings, registry) -> dict[str, Any]:
     """The work of a ``training`` job whose spec has ``recording_ids`` (recordings of the service's catalog):
     :func:`train_from_recordings` into a temporary folder of the registry, then the model joins the registry (and
     becomes active if the spec says ``activate``). The temporary folder is removed whatever happens."""
-    from service.jobs.kinds import sweep_training_folders
+    from service.jobs.kinds import finish_training, sweep_training_folders
     from service.recording import recording_path
 
     spec = job.spec
@@ -577,15 +577,5 @@ def run_recordings_training(job, ctx, settings, registry) -> dict[str, Any]:
             seed=int(spec.get("seed", 0)),
         )
 
-    card = registry.build(model_id, job.id, make, check=ctx.check)
-    if spec.get("activate"):
-        registry.activate(model_id)
-    ctx.progress(1, 1)
-    m = card.get("metrics_held_out", {})
-    return {
-        "model_id": model_id,
-        "accuracy": m.get("accuracy"),
-        "macro_f1": m.get("macro_f1"),
-        "activated": bool(spec.get("activate")),
-        "recordings": len(paths),
-    }
+    result = finish_training(registry, model_id, registry.build(model_id, job.id, make, check=ctx.check), spec, ctx)
+    return {**result, "recordings": len(paths)}
